@@ -1,0 +1,117 @@
+"""The one interface every assistance method implements, so the loop never knows which runs.
+
+The loop calls ``assist.step(obs)`` once per solve period with an :class:`Observation` and
+holds the returned ``c_d`` (a zero-order hold) until the next call. An assistance declares
+which obstacle model it needs (``obstacles``): the loop then feeds it the point memory
+(4.17), the segment stack (Table 5.3), or nothing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal, Protocol
+
+import numpy as np
+
+from ..geometry import FloatArray
+
+__all__ = [
+    "STATUS_NAMES",
+    "AssistCommand",
+    "Assistance",
+    "NoAssistance",
+    "Observation",
+    "Status",
+]
+
+ObstacleModel = Literal["none", "points", "segments"]
+
+
+class Status:
+    """Outcome codes of one assistance step, stored as ``mpc_status`` in the trace."""
+
+    OK = 0  # solved, every constraint met
+    INACTIVE = 1  # nothing in reach: the free-space answer, no solve needed
+    SOFT = 2  # solved with some soft-constraint slack (an infeasible problem, E16)
+    FAILED = 3  # the solver failed; the fallback command was applied (E16)
+    LATE = 4  # the solve took longer than its period; the fallback command was applied
+
+
+STATUS_NAMES: dict[int, str] = {
+    Status.OK: "ok",
+    Status.INACTIVE: "inactive",
+    Status.SOFT: "soft",
+    Status.FAILED: "failed",
+    Status.LATE: "late",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """What an assistance sees at a solve instant.
+
+    Attributes
+    ----------
+    t_s : time of the data [s]
+    x_s : (3,) slave pose (x [m], y [m], theta [rad]) from odometry
+    xd_s : (3,) slave task velocity [m/s, m/s, rad/s]
+    force_t_s : (K,) times of the recent hand-force samples [s], increasing, last = t_s
+    force : (K, 3) the recent hand forces f_m [N, N, N m] (for the forecast (4.7))
+    points : (P, 2) obstacle points in the world frame [m] (point memory (4.17))
+    segments : (S, 4) obstacle segments ``x1, y1, x2, y2`` in the world frame [m]
+    """
+
+    t_s: float
+    x_s: FloatArray
+    xd_s: FloatArray
+    force_t_s: FloatArray
+    force: FloatArray
+    points: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    segments: FloatArray = field(default_factory=lambda: np.zeros((0, 4)))
+
+
+@dataclass(frozen=True, slots=True)
+class AssistCommand:
+    """The answer of one assistance step; always finite and bounded (E16).
+
+    Attributes
+    ----------
+    c_d : (3,) autonomous velocity command [m/s, m/s, rad/s] (3.6)
+    status : a :class:`Status` code
+    solve_ms : wall time of the step [ms]
+    active_constraints : number of obstacle constraints in the problem after culling
+    predicted : (k, 3) predicted slave poses over the horizon (empty if none)
+    """
+
+    c_d: FloatArray
+    status: int = Status.INACTIVE
+    solve_ms: float = 0.0
+    active_constraints: int = 0
+    predicted: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+
+
+class Assistance(Protocol):
+    """An assistance method: collision avoidance or a baseline."""
+
+    name: str
+    obstacles: ObstacleModel
+
+    def reset(self) -> None:
+        """Forget everything learned in a previous run (warm starts, histories)."""
+
+    def step(self, obs: Observation) -> AssistCommand:
+        """The command to hold until the next call."""
+        ...
+
+
+class NoAssistance:
+    """The ``none`` assistance: c_d = 0, the plain teleoperation of chapter 3."""
+
+    name = "none"
+    obstacles: ObstacleModel = "none"
+
+    def reset(self) -> None:
+        return None
+
+    def step(self, obs: Observation) -> AssistCommand:
+        return AssistCommand(c_d=np.zeros(3))

@@ -1,0 +1,158 @@
+"""Load parameters from TOML or YAML into the frozen dataclasses of :mod:`mpcteleop.params`.
+
+A configuration file mirrors :class:`~mpcteleop.params.SystemParams`: one table per group
+(``[teleop]``, ``[mpc]``...), each key a field. Unknown keys and wrong types are errors that
+name the file and the dotted key; missing keys keep their defaults. Lists become tuples.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from .errors import ConfigError
+from .params import SystemParams
+
+__all__ = ["PRESETS", "load_params", "params_from_mapping", "params_to_dict", "preset"]
+
+T = TypeVar("T")
+
+PRESETS: dict[str, str] = {
+    "thesis": "Tables 6.1 and 6.2 of the thesis, SI units (E6)",
+}
+
+
+def preset(name: str) -> SystemParams:
+    """Return a named parameter preset (``thesis``: Tables 6.1 and 6.2 exactly)."""
+    if name != "thesis":
+        raise ConfigError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}")
+    return SystemParams()
+
+
+def _convert(value: Any, hint: Any, key: str) -> Any:
+    """Check ``value`` against the type ``hint`` and convert lists to tuples."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{key}: expected a table, got {type(value).__name__}")
+        return _build(hint, value, key)
+    if origin is typing.Literal:
+        if value not in args:
+            raise ConfigError(f"{key}: must be one of {list(args)}, got {value!r}")
+        return value
+    if origin in (typing.Union, types.UnionType):
+        for arg in args:
+            try:
+                return _convert(value, arg, key)
+            except ConfigError:
+                continue
+        raise ConfigError(f"{key}: {value!r} does not match {hint}")
+    if origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{key}: expected a list, got {type(value).__name__} {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], f"{key}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{key}: expected {len(args)} entries, got {len(value)}")
+        return tuple(
+            _convert(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True))
+        )
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{key}: expected a number, got {type(value).__name__} {value!r}")
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key}: expected an integer, got {type(value).__name__} {value!r}")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}: expected a string, got {type(value).__name__} {value!r}")
+        return value
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}: expected true or false, got {value!r}")
+        return value
+    raise ConfigError(f"{key}: unsupported parameter type {hint}")
+
+
+def _build(cls: type[T], data: Mapping[str, Any], prefix: str) -> T:
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        dotted = f"{prefix}.{key}" if prefix else str(key)
+        if key not in names:
+            raise ConfigError(f"unknown key {dotted!r}; known: {', '.join(sorted(names))}")
+        kwargs[key] = _convert(value, hints[key], dotted)
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        raise ConfigError(f"{prefix or cls.__name__}: {exc}") from None
+
+
+def params_from_mapping(data: Mapping[str, Any], base: SystemParams | None = None) -> SystemParams:
+    """Build :class:`SystemParams` from nested mappings, overriding ``base`` (default thesis)."""
+    merged = params_to_dict(base or SystemParams())
+    for group, values in data.items():
+        if group not in merged:
+            raise ConfigError(f"unknown key {group!r}; known: {', '.join(sorted(merged))}")
+        if not isinstance(values, Mapping):
+            raise ConfigError(f"{group}: expected a table, got {type(values).__name__}")
+        for key in values:
+            if key not in merged[group]:
+                known = ", ".join(sorted(merged[group]))
+                raise ConfigError(f"unknown key '{group}.{key}'; known: {known}")
+        merged[group] = {**merged[group], **values}
+    return _build(SystemParams, merged, "")
+
+
+def load_params(path: str | Path, base: SystemParams | None = None) -> SystemParams:
+    """Load a TOML (``.toml``) or YAML (``.yaml``/``.yml``) parameter file.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the dotted key for unknown keys, wrong types and bad values.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        if path.suffix == ".toml":
+            data: Any = tomllib.loads(text)
+        elif path.suffix in (".yaml", ".yml"):
+            data = yaml.safe_load(text) or {}
+        else:
+            raise ConfigError(f"{path}: unknown parameter file type (use .toml, .yaml or .yml)")
+    except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: expected a table of parameter groups")
+    try:
+        return params_from_mapping(data, base)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def params_to_dict(params: Any) -> dict[str, Any]:
+    """A JSON-ready nested dict of a parameter dataclass (tuples become lists)."""
+
+    def plain(v: Any) -> Any:
+        if dataclasses.is_dataclass(v) and not isinstance(v, type):
+            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+        if isinstance(v, tuple | list):
+            return [plain(x) for x in v]
+        return v
+
+    return typing.cast(dict[str, Any], plain(params))

@@ -1,0 +1,31 @@
+"""The project's one error hierarchy.
+
+Expected outcomes of a run (a collision, an infeasible MPC problem) are data in the trace,
+never exceptions. These errors are for bad input at the edges: files, configuration, CLI.
+"""
+
+from __future__ import annotations
+
+__all__ = ["ConfigError", "FormatError", "MpcteleopError", "ScenarioError"]
+
+
+class MpcteleopError(Exception):
+    """Base class of every error the project raises on purpose."""
+
+
+class ConfigError(MpcteleopError, ValueError):
+    """A parameter has a bad value or type, or a configuration has an unknown key."""
+
+
+class FormatError(MpcteleopError, ValueError):
+    """A file could not be parsed; the message names the file and the line."""
+
+    def __init__(self, path: object, line: int | None, message: str) -> None:
+        where = f"{path}:{line}" if line is not None else f"{path}"
+        super().__init__(f"{where}: {message}")
+        self.path = path
+        self.line = line
+
+
+class ScenarioError(MpcteleopError, ValueError):
+    """A scenario or world cannot be built as asked (unknown name, missing start pose...)."""

@@ -1,0 +1,330 @@
+"""Every parameter of the system, as frozen dataclasses validated on construction.
+
+Defaults are the thesis's (Tables 6.1 and 6.2 and the text of chapter 6) where it gives them,
+in SI units (see THESIS_NOTES E6 for the torque units); where the thesis is silent the default
+is a documented choice of this project. ``SystemParams()`` is the ``thesis`` preset.
+
+Diagonal matrices are stored as 3-tuples of their diagonal, in the order (x, y, theta).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from .errors import ConfigError
+
+__all__ = [
+    "MapperParams",
+    "MasterParams",
+    "MpcParams",
+    "OperatorParams",
+    "RobotParams",
+    "SimParams",
+    "SonarParams",
+    "SystemParams",
+    "TeleopParams",
+    "Vec3",
+]
+
+Vec3 = tuple[float, float, float]
+
+# The P3-DX front sonar ring, SonarUnit 0..7 of p3dx-sh.p: (x [m], y [m], heading [deg]).
+P3DX_FRONT_SONARS: tuple[Vec3, ...] = (
+    (0.069, 0.136, 90.0),
+    (0.114, 0.119, 50.0),
+    (0.148, 0.078, 30.0),
+    (0.166, 0.027, 10.0),
+    (0.166, -0.027, -10.0),
+    (0.148, -0.078, -30.0),
+    (0.114, -0.119, -50.0),
+    (0.069, -0.136, -90.0),
+)
+
+
+def _positive(name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
+
+
+def _non_negative(name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+        raise ConfigError(f"{name} must be a non-negative finite number, got {value!r}")
+
+
+def _vec3(name: str, value: Vec3, *, positive: bool = True) -> None:
+    if not (isinstance(value, tuple) and len(value) == 3):
+        raise ConfigError(f"{name} must be a list of 3 numbers, got {value!r}")
+    for i, v in enumerate(value):
+        (_positive if positive else _non_negative)(f"{name}[{i}]", v)
+
+
+def _choice(name: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ConfigError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TeleopParams:
+    """Malysz-Sirouspour teleoperation controller, (3.13)-(3.21); Table 6.1.
+
+    Attributes
+    ----------
+    admittance : a, force-to-velocity gain [(m/s)/N, (m/s)/N, (rad/s)/(N m)] (E6).
+    position_gain_1_s : diagonal of Lambda [1/s].
+    scaling : diagonal of k_p, master-to-slave position scaling, X_s ~ k_p X_m.
+    omega : diagonal of Omega [-].
+    sigma : diagonal of Sigma [-]; 1 uses the filtered master velocity for the slave (E1).
+    w_x, w_c : task weights of W_xc (3.19).
+    cutoff_rad_s : C of the filter (3.15) [rad/s].
+    k_h, k_f : gains of the master and slave force measurements (k_f = 0: no slave sensor).
+    """
+
+    admittance: Vec3 = (0.1, 0.1, 10.0)
+    position_gain_1_s: Vec3 = (1.0, 1.0, 1.0)
+    scaling: Vec3 = (15.0, 15.0, 2.0)
+    omega: Vec3 = (0.2, 0.2, 0.2)
+    sigma: Vec3 = (1.0, 1.0, 1.0)
+    w_x: float = 1.0
+    w_c: float = 1.0
+    cutoff_rad_s: float = 100.0 * math.pi
+    k_h: float = 1.0
+    k_f: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("admittance", "position_gain_1_s", "scaling", "omega"):
+            _vec3(name, getattr(self, name))
+        _vec3("sigma", self.sigma, positive=False)
+        for name in ("w_x", "w_c", "cutoff_rad_s", "k_h"):
+            _positive(name, getattr(self, name))
+        _non_negative("k_f", self.k_f)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RobotParams:
+    """P3-DX differential-drive robot with its onboard velocity controller.
+
+    The footprint is the circle of ``RobotRadius`` in p3dx-sh.p (0.25 m) centred on the
+    rotation centre, so turning in place never touches a wall and only translation can be
+    blocked. Speed limit 1 m/s (Table 6.1's robot maximum). The acceleration limits are the
+    project's choice (the thesis gives none): high enough that the onboard loop is not the
+    bottleneck of the closed-loop model (4.4), within what the P3-DX firmware accepts.
+    """
+
+    radius_m: float = 0.25
+    max_speed_m_s: float = 1.0
+    max_turn_rate_rad_s: float = math.radians(300.0)
+    accel_m_s2: float = 3.0
+    turn_accel_rad_s2: float = 30.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "radius_m",
+            "max_speed_m_s",
+            "max_turn_rate_rad_s",
+            "accel_m_s2",
+            "turn_accel_rad_s2",
+        ):
+            _positive(name, getattr(self, name))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MasterParams:
+    """Planar 3-DOF haptic handle under a low-level velocity (admittance) loop.
+
+    The handle is a mass on (x, y, theta) whose actuators track the controller's velocity
+    command with gain ``velocity_gain_1_s`` and cancel the F/T-sensed hand force (so the
+    handle behaves as a velocity source, the assumption (3.11) of the framework).
+    ``workspace`` is the half-range of each axis around the centre [m, m, rad]; with the
+    thesis mapping the robot reaches ``k_p * workspace`` before the operator must index
+    (the clutch, which re-centres the handle while the robot holds still).
+    """
+
+    mass: Vec3 = (0.5, 0.5, 0.002)  # [kg, kg, kg m^2]
+    velocity_gain_1_s: float = 2000.0
+    workspace: Vec3 = (0.1, 0.1, math.radians(60.0))
+    force_limit: Vec3 = (20.0, 20.0, 4.0)  # actuator saturation [N, N, N m]
+    index_return_m_s: float = 0.2  # handle speed while re-centring under the clutch
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "workspace", "force_limit"):
+            _vec3(name, getattr(self, name))
+        _positive("velocity_gain_1_s", self.velocity_gain_1_s)
+        _positive("index_return_m_s", self.index_return_m_s)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SonarParams:
+    """The 8 front sonars of the P3-DX, (4.15)-(4.16); E13.
+
+    ``mode`` 'thesis' places an echo at robot centre + range along the beam (4.15); 'sensor'
+    places it from the transducer pose. ``schedule`` 'all' fires all 8 every sweep (4.16),
+    'sequential' fires one transducer per ``period / 8``.
+    """
+
+    units: tuple[Vec3, ...] = P3DX_FRONT_SONARS
+    max_range_m: float = 1.7
+    beam_width_deg: float = 30.0
+    rays_per_beam: int = 7
+    max_incidence_deg: float = 60.0
+    noise_std_m: float = 0.01
+    dropout_prob: float = 0.02
+    mode: Literal["thesis", "sensor"] = "thesis"
+    schedule: Literal["all", "sequential"] = "all"
+
+    def __post_init__(self) -> None:
+        if not self.units:
+            raise ConfigError("units must list at least one transducer")
+        for i, unit in enumerate(self.units):
+            if not (isinstance(unit, tuple) and len(unit) == 3):
+                raise ConfigError(f"units[{i}] must be [x_m, y_m, heading_deg], got {unit!r}")
+        _positive("max_range_m", self.max_range_m)
+        _non_negative("beam_width_deg", self.beam_width_deg)
+        if not (isinstance(self.rays_per_beam, int) and self.rays_per_beam >= 1):
+            raise ConfigError(f"rays_per_beam must be an integer >= 1, got {self.rays_per_beam!r}")
+        _positive("max_incidence_deg", self.max_incidence_deg)
+        _non_negative("noise_std_m", self.noise_std_m)
+        if not (0.0 <= self.dropout_prob < 1.0):
+            raise ConfigError(f"dropout_prob must be in [0, 1), got {self.dropout_prob!r}")
+        _choice("mode", self.mode, ("thesis", "sensor"))
+        _choice("schedule", self.schedule, ("all", "sequential"))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MapperParams:
+    """Point memory (4.17) and the incremental Hough segment extractor (Tables 5.2, 5.3, 6.2).
+
+    ``membership_tol_m`` is the distance under which a new point belongs to a stored segment
+    (Table 5.3 line 1, E11); the thesis gives no value, the default is Res_rho.
+    """
+
+    n_sample: int = 30
+    n_thr: int = 10
+    l_thr_m: float = 0.6
+    res_rho_m: float = 0.04
+    res_theta_deg: float = 2.0
+    membership_tol_m: float = 0.04
+
+    def __post_init__(self) -> None:
+        for name in ("n_sample", "n_thr"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 1):
+                raise ConfigError(f"{name} must be an integer >= 1, got {v!r}")
+        for name in ("l_thr_m", "res_rho_m", "res_theta_deg", "membership_tol_m"):
+            _positive(name, getattr(self, name))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MpcParams:
+    """The MPC problem (4.23) and (5.18); Table 6.1.
+
+    ``force_threshold`` bounds |f_m_hat + f_c| elementwise [N, N, N m] (E6). ``distance``
+    selects the point-segment distance of the segment constraint: 'exact' (default, E17) or
+    the thesis's smoothed blend (5.19). ``forecast_window_s`` is the span of recent force
+    samples fitted by the linear extrapolation (4.7), E15; ``forecast`` 'hold' keeps the last
+    sample instead. ``latency_s`` models the solver latency: the plan computed from data at t
+    applies from t + latency.
+    """
+
+    horizon_steps: int = 5
+    step_s: float = 0.2
+    radius_m: float = 0.15
+    step_weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0)
+    angle_weight: float = 0.4
+    force_weight: Vec3 = (1.0, 1.0, 0.1)
+    eps: float = 1e-4
+    force_threshold: Vec3 = (5.0, 5.0, 2.0)
+    speed_threshold_m_s: float = 1.0
+    turn_rate_threshold_rad_s: float = 5.0
+    forecast: Literal["linear", "hold"] = "linear"
+    forecast_window_s: float = 0.2
+    distance: Literal["exact", "thesis"] = "exact"
+    latency_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.horizon_steps, int) and self.horizon_steps >= 1):
+            raise ConfigError(f"horizon_steps must be an integer >= 1, got {self.horizon_steps!r}")
+        if len(self.step_weights) != self.horizon_steps:
+            raise ConfigError(
+                f"step_weights must have horizon_steps={self.horizon_steps} entries, "
+                f"got {len(self.step_weights)}"
+            )
+        for i, w in enumerate(self.step_weights):
+            _positive(f"step_weights[{i}]", w)
+        for name in (
+            "step_s",
+            "radius_m",
+            "angle_weight",
+            "eps",
+            "speed_threshold_m_s",
+            "turn_rate_threshold_rad_s",
+            "forecast_window_s",
+        ):
+            _positive(name, getattr(self, name))
+        _vec3("force_weight", self.force_weight)
+        _vec3("force_threshold", self.force_threshold)
+        _non_negative("latency_s", self.latency_s)
+        _choice("forecast", self.forecast, ("linear", "hold"))
+        _choice("distance", self.distance, ("exact", "thesis"))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class OperatorParams:
+    """Simulated operators (the thesis has none: these are the project's models).
+
+    Path operator: a hand impedance (``stiffness``, ``damping``) pulls the handle toward the
+    master pose that a carrot ``lookahead_m`` ahead on the intended path asks for; the operator
+    sees the robot ``reaction_delay_s`` late and cannot push beyond ``force_limit``. It does
+    not see the walls. Careless operator: a constant hand force ``push`` in the handle frame
+    (forward x, left y, torque), aligned with the robot's start heading.
+    """
+
+    stiffness: Vec3 = (400.0, 400.0, 3.0)  # [N/m, N/m, N m/rad]
+    damping: Vec3 = (8.0, 8.0, 0.06)  # [N s/m, N s/m, N m s/rad]
+    force_limit: Vec3 = (12.0, 12.0, 2.0)  # [N, N, N m]
+    lookahead_m: float = 0.5
+    reaction_delay_s: float = 0.15
+    push: Vec3 = (6.0, 0.0, 0.0)
+    index_margin: float = 0.8  # share of the handle workspace at which the operator indexes
+
+    def __post_init__(self) -> None:
+        for name in ("stiffness", "damping", "force_limit"):
+            _vec3(name, getattr(self, name))
+        _positive("lookahead_m", self.lookahead_m)
+        _non_negative("reaction_delay_s", self.reaction_delay_s)
+        if not (isinstance(self.push, tuple) and len(self.push) == 3):
+            raise ConfigError(f"push must be a list of 3 numbers, got {self.push!r}")
+        if not (0.1 <= self.index_margin <= 1.0):
+            raise ConfigError(f"index_margin must be in [0.1, 1], got {self.index_margin!r}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SimParams:
+    """Rates of the loop, as integer numbers of ticks of ``tick_s`` (1 kHz in the thesis)."""
+
+    tick_s: float = 0.001
+    sonar_period_ticks: int = 200  # T_s = 0.2 s: one sweep per MPC step (4.16)
+    solve_period_ticks: int = 200  # MPC solve period, default T_s
+    operator_period_ticks: int = 1
+
+    def __post_init__(self) -> None:
+        _positive("tick_s", self.tick_s)
+        for name in ("sonar_period_ticks", "solve_period_ticks", "operator_period_ticks"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 1):
+                raise ConfigError(f"{name} must be an integer >= 1, got {v!r}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SystemParams:
+    """All parameters of one run. The defaults are the ``thesis`` preset."""
+
+    teleop: TeleopParams = field(default_factory=TeleopParams)
+    robot: RobotParams = field(default_factory=RobotParams)
+    master: MasterParams = field(default_factory=MasterParams)
+    sonar: SonarParams = field(default_factory=SonarParams)
+    mapper: MapperParams = field(default_factory=MapperParams)
+    mpc: MpcParams = field(default_factory=MpcParams)
+    operator: OperatorParams = field(default_factory=OperatorParams)
+    sim: SimParams = field(default_factory=SimParams)

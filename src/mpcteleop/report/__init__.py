@@ -1,0 +1,1 @@
+"""Consumers of a trace: metrics, figures and reports."""

@@ -1,0 +1,1 @@
+"""Worlds, scenarios, simulated operators, the multi-rate loop and its trace."""
