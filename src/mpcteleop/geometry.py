@@ -7,13 +7,15 @@ in the world frame; points are ``(N, 2)``. Angles are counter-clockwise [rad] (R
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ._jit import jit
+
 __all__ = [
     "FloatArray",
-    "path_segment_distance",
     "point_segment_distance",
     "point_segment_distance_thesis",
     "ray_cast",
@@ -24,7 +26,7 @@ __all__ = [
     "wrap_angle",
 ]
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
 
 _DEGENERATE_M2 = 1e-18  # squared length under which a segment is a point
 
@@ -179,50 +181,63 @@ def segments_near(segments: FloatArray, centre: FloatArray, reach: float) -> Flo
     return np.asarray(s[d <= reach])
 
 
-def path_segment_distance(start: FloatArray, end: FloatArray, segments: FloatArray) -> FloatArray:
-    """Distance from the straight path ``start -> end`` to each segment: (M,) [m].
+@jit
+def _point_segment_distance_xy(px: float, py: float, seg: FloatArray) -> float:
+    """Exact point-segment distance for one point and one segment (5.13), E10 [m]."""
+    ex, ey = seg[0] - seg[2], seg[1] - seg[3]
+    length2 = ex * ex + ey * ey
+    r = 0.0
+    if length2 > _DEGENERATE_M2:
+        r = min(1.0, max(0.0, ((px - seg[2]) * ex + (py - seg[3]) * ey) / length2))
+    return math.hypot(px - (seg[2] + r * ex), py - (seg[3] + r * ey))
 
-    The distance between two non-crossing planar segments is the least of the four
-    end-point-to-segment distances; crossing segments are at distance 0.
+
+@jit
+def _first_touch(
+    cx: float, cy: float, dx: float, dy: float, radius: float, seg: FloatArray
+) -> float:
+    """Smallest s in [0, 1] at which a circle moving by s (dx, dy) touches a segment; 2 if never.
+
+    The circle touches the segment's interior when its centre's distance to the line is
+    ``radius`` with the foot inside the segment, or an end point when the centre is
+    ``radius`` from it (a quadratic in s). The circle starts clear of the segment.
     """
-    s = np.asarray(segments, dtype=float).reshape(-1, 4)
-    a = np.asarray(start, dtype=float)
-    b = np.asarray(end, dtype=float)
-    path = np.array([[a[0], a[1], b[0], b[1]]])
-    d_ends = point_segment_distance(np.stack([a, b]), s).min(axis=0)
-    d_walls = np.minimum(
-        point_segment_distance(s[:, 0:2], path)[:, 0], point_segment_distance(s[:, 2:4], path)[:, 0]
-    )
+    best = 2.0
+    for k in range(2):  # end-point caps
+        qx, qy = cx - seg[2 * k], cy - seg[2 * k + 1]
+        a = dx * dx + dy * dy
+        b = 2.0 * (qx * dx + qy * dy)
+        c = qx * qx + qy * qy - radius * radius
+        disc = b * b - 4.0 * a * c
+        if a > 0.0 and disc >= 0.0:
+            s = (-b - math.sqrt(disc)) / (2.0 * a)
+            if 0.0 <= s <= 1.0:
+                best = min(best, s)
+    ex, ey = seg[2] - seg[0], seg[3] - seg[1]
+    length = math.hypot(ex, ey)
+    if length > 1e-9:  # the flat side
+        nx, ny = -ey / length, ex / length
+        h0 = nx * (cx - seg[0]) + ny * (cy - seg[1])
+        hd = nx * dx + ny * dy
+        if abs(h0) >= radius and h0 * hd < 0.0:
+            s = (abs(h0) - radius) / abs(hd)
+            if s <= 1.0:
+                fx, fy = cx + s * dx - seg[0], cy + s * dy - seg[1]
+                along = (fx * ex + fy * ey) / (length * length)
+                if 0.0 <= along <= 1.0:
+                    best = min(best, s)
+    return best
 
-    # Proper crossing: the end points of each lie on opposite sides of the other.
-    def side(
-        px: FloatArray,
-        py: FloatArray,
-        qx: float | FloatArray,
-        qy: float | FloatArray,
-        rx: float | FloatArray,
-        ry: float | FloatArray,
-    ) -> FloatArray:
-        return np.asarray((rx - qx) * (py - qy) - (ry - qy) * (px - qx))
 
-    s1 = side(s[:, 0], s[:, 1], a[0], a[1], b[0], b[1])
-    s2 = side(s[:, 2], s[:, 3], a[0], a[1], b[0], b[1])
-    s3 = side(np.array([a[0]]), np.array([a[1]]), s[:, 0], s[:, 1], s[:, 2], s[:, 3])
-    s4 = side(np.array([b[0]]), np.array([b[1]]), s[:, 0], s[:, 1], s[:, 2], s[:, 3])
-    crossing = (s1 * s2 < 0) & (s3 * s4 < 0)
-    return np.where(crossing, 0.0, np.minimum(d_ends, d_walls))
-
-
+@jit
 def swept_circle_fraction(
-    centre: FloatArray, step: FloatArray, radius: float, segments: FloatArray, iterations: int = 40
+    centre: FloatArray, step: FloatArray, radius: float, segments: FloatArray
 ) -> float:
     """Largest fraction s in [0, 1] of a straight move of a circle that penetrates no segment.
 
-    The circle may go as far as the first point where its centre comes within ``radius`` of
-    a segment: ``min over [0, s]`` of that distance is the distance from the partial path to
-    the segment, monotone in s, so bisection finds the first contact. A circle already
-    closer than ``radius`` to a segment (it stopped there by rounding) may move only if the
-    move takes it no closer to that segment.
+    Exact first contact (see :func:`_first_touch`). A circle already touching a segment
+    (closer than ``radius`` plus a rounding tolerance) may move only if the move takes it no
+    closer to that segment; then s is 1 or 0 for that segment.
 
     Parameters
     ----------
@@ -235,27 +250,17 @@ def swept_circle_fraction(
     -------
     s in [0, 1].
     """
-    s = np.asarray(segments, dtype=float).reshape(-1, 4)
-    if s.shape[0] == 0:
-        return 1.0
-    c = np.asarray(centre, dtype=float)
-    dv = np.asarray(step, dtype=float)
-    d_start = point_segment_distance(c[None, :], s)[0]
-    touching = d_start < radius
-    if np.any(touching):
-        d_end = point_segment_distance((c + dv)[None, :], s)[0]
-        if np.any(touching & (d_end < d_start)):
-            return 0.0
-        s = s[~touching]
-        if s.shape[0] == 0:
-            return 1.0
-    if path_segment_distance(c, c + dv, s).min() >= radius:
-        return 1.0
-    lo, hi = 0.0, 1.0
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        if path_segment_distance(c, c + mid * dv, s).min() >= radius:
-            lo = mid
-        else:
-            hi = mid
-    return lo
+    cx, cy, dx, dy = centre[0], centre[1], step[0], step[1]
+    reach = radius + math.hypot(dx, dy)
+    best = 1.0
+    for j in range(segments.shape[0]):
+        seg = segments[j]
+        d0 = _point_segment_distance_xy(cx, cy, seg)
+        if d0 > reach:
+            continue
+        if d0 <= radius + 1e-12:
+            if _point_segment_distance_xy(cx + dx, cy + dy, seg) < d0:
+                return 0.0
+            continue
+        best = min(best, _first_touch(cx, cy, dx, dy, radius, seg))
+    return best

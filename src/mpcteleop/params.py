@@ -145,7 +145,7 @@ class MasterParams:
     velocity_gain_1_s: float = 2000.0
     workspace: Vec3 = (0.1, 0.1, math.radians(60.0))
     force_limit: Vec3 = (20.0, 20.0, 4.0)  # actuator saturation [N, N, N m]
-    index_return_m_s: float = 0.2  # handle speed while re-centring under the clutch
+    index_return_m_s: float = 0.5  # handle speed scale while re-centring under the clutch
 
     def __post_init__(self) -> None:
         for name in ("mass", "workspace", "force_limit"):
@@ -301,12 +301,16 @@ class OperatorParams:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class SimParams:
-    """Rates of the loop, as integer numbers of ticks of ``tick_s`` (1 kHz in the thesis)."""
+    """Rates of the loop, as integer numbers of ticks of ``tick_s`` (1 kHz in the thesis).
+
+    ``operator_period_ticks`` is how often a simulated operator re-plans its intent (100 Hz
+    by default, a human's rate); its hand impedance acts every tick.
+    """
 
     tick_s: float = 0.001
     sonar_period_ticks: int = 200  # T_s = 0.2 s: one sweep per MPC step (4.16)
     solve_period_ticks: int = 200  # MPC solve period, default T_s
-    operator_period_ticks: int = 1
+    operator_period_ticks: int = 10
 
     def __post_init__(self) -> None:
         _positive("tick_s", self.tick_s)

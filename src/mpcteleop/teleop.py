@@ -11,45 +11,105 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._jit import jit
 from .geometry import FloatArray
 from .params import TeleopParams
+
+# The controller's gains as one (5, 3) array, rows the diagonals of a, Lambda, k_p, Omega,
+# Sigma, and the force gains k_h, k_f: one array crosses into compiled code faster than many.
+Gains = FloatArray
 
 __all__ = [
     "Projections",
     "TeleopController",
     "TeleopOutput",
     "TeleopState",
+    "controller_tick",
     "felt_force",
+    "felt_force_factored",
     "filter_gain",
     "master_velocity_command",
     "pantograph_jacobian",
+    "projection_blocks",
     "projections",
     "robot_jacobian",
     "slave_velocity_command",
+    "teleop_gains",
     "weighted_pinv",
 ]
 
 
+@jit
 def robot_jacobian(theta: float) -> FloatArray:
     """J_s = J_c of the differential-drive robot, (3.26): (3, 2), maps (v, omega) to X_s_dot."""
     c, s = math.cos(theta), math.sin(theta)
     return np.array([[c, 0.0], [s, 0.0], [0.0, 1.0]])
 
 
+@jit
+def _matmul(A: FloatArray, B: FloatArray) -> FloatArray:
+    """A @ B by loops: for the tiny matrices here a BLAS call costs more than the work."""
+    n, k = A.shape
+    m = B.shape[1]
+    out = np.zeros((n, m))
+    for i in range(n):
+        for j in range(m):
+            acc = 0.0
+            for q in range(k):
+                acc += A[i, q] * B[q, j]
+            out[i, j] = acc
+    return out
+
+
+@jit
+def _inverse(M: FloatArray) -> FloatArray:
+    """Inverse of a small square matrix (closed form for 1x1 and 2x2)."""
+    if M.shape[0] == 1:
+        return np.array([[1.0 / M[0, 0]]])
+    if M.shape[0] == 2:
+        det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+        return np.array([[M[1, 1] / det, -M[0, 1] / det], [-M[1, 0] / det, M[0, 0] / det]])
+    return np.asarray(np.linalg.inv(M))
+
+
+@jit
 def weighted_pinv(J: FloatArray, weights: FloatArray) -> FloatArray:
     """Generalised pseudo-inverse ``(J^T W^2 J)^{-1} J^T W^2`` of (3.18).
 
     Parameters
     ----------
     J : (n, m) with full column rank
-    weights : (n,) the diagonal of W^2 (that is, w_x and w_c repeated as in (3.19))
+    weights : (n,) the diagonal of W^2 (w_x and w_c repeated as in (3.19))
 
     Returns
     -------
     (m, n)
     """
-    jtw = J.T * weights[None, :]
-    return np.asarray(np.linalg.solve(jtw @ J, jtw))
+    jtw = np.ascontiguousarray(J.T) * weights
+    return _matmul(_inverse(_matmul(jtw, J)), jtw)
+
+
+@jit
+def projection_blocks(
+    J_s: FloatArray, J_c: FloatArray, w_x: float, w_c: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Blocks P_uxx, P_uxc of P_u = J_sc J_sc^dagger (3.16) and J_sc^dagger itself (3.18).
+
+    Computed from the general definitions for any weights of W_xc (3.19), E2.
+
+    Returns
+    -------
+    uxx : (3, 3); uxc : (3, 3); pinv : (n_s, 6)
+    """
+    n = J_s.shape[0]
+    J_sc = np.vstack((J_s, J_c))
+    weights = np.empty(J_sc.shape[0])
+    weights[:n] = w_x
+    weights[n:] = w_c
+    pinv = weighted_pinv(J_sc, weights)
+    uxx = _matmul(J_s, np.ascontiguousarray(pinv[:, :n]))
+    uxc = _matmul(J_s, np.ascontiguousarray(pinv[:, n:]))
+    return uxx, uxc, pinv
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,14 +134,12 @@ def projections(J_s: FloatArray, J_c: FloatArray, w_x: float, w_c: float) -> Pro
     J_s, J_c : (3, n_s) task Jacobians of the slave and of the autonomous subtask (3.5)-(3.6)
     w_x, w_c : task weights (3.19)
     """
-    J_sc = np.vstack([J_s, J_c])
-    weights = np.array([w_x] * J_s.shape[0] + [w_c] * J_c.shape[0])
-    pinv = weighted_pinv(J_sc, weights)
-    P_u = J_sc @ pinv
+    J_s = np.ascontiguousarray(J_s, dtype=float)
+    J_c = np.ascontiguousarray(J_c, dtype=float)
+    uxx, uxc, pinv = projection_blocks(J_s, J_c, float(w_x), float(w_c))
+    full = np.vstack([J_s, J_c]) @ pinv
     n = J_s.shape[0]
-    return Projections(
-        uxx=P_u[:n, :n], uxc=P_u[:n, n:], nxx=np.eye(n) - P_u[:n, :n], pinv=pinv, full=P_u
-    )
+    return Projections(uxx=uxx, uxc=uxc, nxx=np.eye(n) - uxx, pinv=pinv, full=full)
 
 
 def felt_force(
@@ -90,9 +148,43 @@ def felt_force(
     """Force the operator feels from the autonomous command, (3.24): ``a^-1 P_uxx^+ P_uxc c_d``.
 
     P_uxx is singular for the robot (it cannot move sideways), so its inverse is read as the
-    Moore-Penrose pseudo-inverse (E3); with W_xc = I this is ``a^-1 P(theta) c_d``.
+    Moore-Penrose pseudo-inverse (E3); with W_xc = I this is ``a^-1 P(theta) c_d``. This is
+    the reference form; the loop uses :func:`felt_force_factored`, equal to it.
     """
-    return np.asarray((np.linalg.pinv(P_uxx) @ P_uxc @ c_d) / admittance)
+    return np.asarray((np.linalg.pinv(P_uxx) @ (P_uxc @ c_d)) / admittance)
+
+
+@jit
+def felt_force_factored(
+    admittance: FloatArray,
+    J_s: FloatArray,
+    J_c: FloatArray,
+    w_x: float,
+    w_c: float,
+    pinv: FloatArray,
+    c_d: FloatArray,
+) -> FloatArray:
+    """(3.24) with E3, through the factors of P_uxx instead of an SVD.
+
+    With ``M = J_sc^T W^2 J_sc`` (3.18), ``P_uxx = J_s (w_x M^{-1}) J_s^T``. For J_s of full
+    column rank its pseudo-inverse is ``J_s^{+T} (M / w_x) J_s^+`` with
+    ``J_s^+ = (J_s^T J_s)^{-1} J_s^T`` (the four Penrose conditions hold), and
+    ``P_uxc c_d = J_s pinv_c c_d``, so ``P_uxx^+ P_uxc c_d = J_s^{+T} (M / w_x) pinv_c c_d``.
+
+    Parameters
+    ----------
+    admittance : (3,) a
+    J_s, J_c : (3, n_s) task Jacobians; w_x, w_c : task weights (3.19)
+    pinv : (n_s, 6) J_sc^dagger of (3.18); c_d : (3,) autonomous command
+    """
+    n = J_s.shape[0]
+    jt = np.ascontiguousarray(J_s.T)
+    ct = np.ascontiguousarray(J_c.T)
+    j_plus = _matmul(_inverse(_matmul(jt, J_s)), jt)  # (n_s, 3)
+    m_over_wx = (w_x * _matmul(jt, J_s) + w_c * _matmul(ct, J_c)) / w_x
+    u = _matmul(np.ascontiguousarray(pinv[:, n:]), c_d.reshape(-1, 1))  # pinv_c c_d
+    f = _matmul(np.ascontiguousarray(j_plus.T), _matmul(m_over_wx, u))
+    return f[:, 0] / admittance
 
 
 def filter_gain(cutoff_rad_s: float, dt_s: float) -> float:
@@ -103,8 +195,11 @@ def filter_gain(cutoff_rad_s: float, dt_s: float) -> float:
     return 1.0 - math.exp(-cutoff_rad_s * dt_s)
 
 
+@jit
 def slave_velocity_command(
-    p: TeleopParams,
+    gains: Gains,
+    k_h: float,
+    k_f: float,
     f_m: FloatArray,
     f_s: FloatArray,
     x_m: FloatArray,
@@ -118,18 +213,21 @@ def slave_velocity_command(
     + (I - Omega)((I - Sigma) X~_s + Sigma k_p X~_m)``, where f_m, f_s are the filtered
     forces and ``xd_m_f``, ``xd_s_f`` the filtered velocities.
     """
-    a, lam, kp = np.asarray(p.admittance), np.asarray(p.position_gain_1_s), np.asarray(p.scaling)
-    om, sg = np.asarray(p.omega), np.asarray(p.sigma)
+    a, lam, kp, om, sg = gains[0], gains[1], gains[2], gains[3], gains[4]
     return np.asarray(
-        a * (p.k_h * f_m + p.k_f * f_s)
+        a * (k_h * f_m + k_f * f_s)
         + lam * (kp * x_m - x_s)
         + (1.0 - om) * ((1.0 - sg) * xd_s_f + sg * kp * xd_m_f)
     )
 
 
+@jit
 def master_velocity_command(
-    p: TeleopParams,
-    proj: Projections,
+    gains: Gains,
+    k_h: float,
+    k_f: float,
+    uxx: FloatArray,
+    uxc: FloatArray,
     f_m: FloatArray,
     f_s: FloatArray,
     x_m: FloatArray,
@@ -143,19 +241,66 @@ def master_velocity_command(
     ``k_p^-1 P_uxx [a(k_h f_m + k_f f_s) + Lambda e
     + (I - Omega)(Sigma X~_s + (I - Sigma) k_p X~_m)]
     + k_p^-1 P_nxx [(I - 2 Sigma)(I - Omega)(k_p X~_m - X~_s) + 2 Lambda e]
-    + k_p^-1 P_uxc c_d``
-    with ``e = X_s - k_p X_m``.
+    + k_p^-1 P_uxc c_d`` with ``e = X_s - k_p X_m`` and ``P_nxx = I - P_uxx`` (3.17).
     """
-    a, lam, kp = np.asarray(p.admittance), np.asarray(p.position_gain_1_s), np.asarray(p.scaling)
-    om, sg = np.asarray(p.omega), np.asarray(p.sigma)
+    a, lam, kp, om, sg = gains[0], gains[1], gains[2], gains[3], gains[4]
     e = x_s - kp * x_m
     tele = (
-        a * (p.k_h * f_m + p.k_f * f_s)
+        a * (k_h * f_m + k_f * f_s)
         + lam * e
         + (1.0 - om) * (sg * xd_s_f + (1.0 - sg) * kp * xd_m_f)
     )
     null = (1.0 - 2.0 * sg) * (1.0 - om) * (kp * xd_m_f - xd_s_f) + 2.0 * lam * e
-    return np.asarray((proj.uxx @ tele + proj.nxx @ null + proj.uxc @ c_d) / kp)
+    nxx = np.eye(3) - uxx
+    out = _matmul(uxx, tele.reshape(-1, 1)) + _matmul(nxx, null.reshape(-1, 1))
+    out += _matmul(uxc, c_d.reshape(-1, 1))
+    return np.asarray(out[:, 0] / kp)
+
+
+@jit
+def controller_tick(
+    gains: Gains,
+    k_h: float,
+    w_x: float,
+    w_c: float,
+    filter_g: float,
+    filt: FloatArray,
+    x_m: FloatArray,
+    xd_m: FloatArray,
+    f_m: FloatArray,
+    x_s: FloatArray,
+    xd_s: FloatArray,
+    c_d: FloatArray,
+    filt_out: FloatArray,
+    out: FloatArray,
+) -> None:
+    """One tick of the controller: filters (3.15), commands (3.13), (3.14), (3.21), force (3.24).
+
+    ``filt`` is the (3, 3) filter state: rows filtered master velocity, filtered slave
+    velocity, filtered hand force. The slave has no force sensor (f_s = 0). Results are
+    written into the caller's fresh arrays (returning arrays from compiled code costs more
+    than the arithmetic): ``filt_out`` (3, 3) the new filter state, ``out`` (8,) the master
+    task velocity command (3), the robot's (v, omega) command (2) and the felt force (3).
+    """
+    new = filt + filter_g * (np.vstack((xd_m, xd_s, f_m)) - filt)
+    J = robot_jacobian(x_s[2])
+    uxx, uxc, pinv = projection_blocks(J, J, w_x, w_c)
+    zero = np.zeros(3)
+    xd_s_des = slave_velocity_command(gains, k_h, 0.0, new[2], zero, x_m, x_s, new[0], new[1])
+    xd_m_des = master_velocity_command(
+        gains, k_h, 0.0, uxx, uxc, new[2], zero, x_m, x_s, new[0], new[1], c_d
+    )
+    qd_s_des = _matmul(pinv, np.concatenate((xd_s_des, c_d)).reshape(-1, 1))[:, 0]
+    f_c = felt_force_factored(gains[0], J, J, w_x, w_c, pinv, c_d)
+    filt_out[:, :] = new
+    out[0:3] = xd_m_des
+    out[3:5] = qd_s_des
+    out[5:8] = f_c
+
+
+def teleop_gains(p: TeleopParams) -> Gains:
+    """The controller's diagonal gains as a (5, 3) array: a, Lambda, k_p, Omega, Sigma."""
+    return np.array([p.admittance, p.position_gain_1_s, p.scaling, p.omega, p.sigma], dtype=float)
 
 
 def pantograph_jacobian(
@@ -168,31 +313,25 @@ def pantograph_jacobian(
     """
     s, c = np.sin(q), np.cos(q)
     k = l1 / l2
+    ct = math.cos(theta_m)
     return np.array(
         [
             [-k * l3 * s[0], k * l3 * s[1], k * (l2 + l3) * s[2], -k * (l2 + l3) * s[3]],
             [-k * l3 * c[0], -k * l3 * c[1], -k * (l2 - l3) * c[2], -k * (l2 - l3) * c[3]],
-            [
-                k * s[0] / math.cos(theta_m),
-                -k * s[1] / math.cos(theta_m),
-                -k * s[2] / math.cos(theta_m),
-                -k * s[3] / math.cos(theta_m),
-            ],
+            [k * s[0] / ct, -k * s[1] / ct, -k * s[2] / ct, -k * s[3] / ct],
         ]
     )
 
 
 @dataclass(slots=True)
 class TeleopState:
-    """Filter states of (3.15): filtered master/slave velocities and forces."""
+    """Filter states of (3.15): rows filtered master velocity, slave velocity, hand force."""
 
-    xd_m_f: FloatArray
-    xd_s_f: FloatArray
-    f_m_f: FloatArray
+    filt: FloatArray  # (3, 3)
 
     @classmethod
     def zero(cls) -> TeleopState:
-        return cls(xd_m_f=np.zeros(3), xd_s_f=np.zeros(3), f_m_f=np.zeros(3))
+        return cls(filt=np.zeros((3, 3)))
 
 
 @dataclass(frozen=True, slots=True)
@@ -202,7 +341,6 @@ class TeleopOutput:
     xd_m_des: FloatArray  # (3,) [m/s, m/s, rad/s]
     qd_s_des: FloatArray  # (2,) (v [m/s], omega [rad/s])
     f_c: FloatArray  # (3,) [N, N, N m]
-    proj: Projections
 
 
 class TeleopController:
@@ -215,8 +353,7 @@ class TeleopController:
     def __init__(self, params: TeleopParams, dt_s: float) -> None:
         self.params = params
         self.gain = filter_gain(params.cutoff_rad_s, dt_s)
-        self._a = np.asarray(params.admittance)
-        self._zero = np.zeros(3)
+        self.gains = teleop_gains(params)
 
     def step(
         self,
@@ -230,21 +367,25 @@ class TeleopController:
         c_d: FloatArray,
     ) -> tuple[TeleopState, TeleopOutput]:
         """Advance the filters one tick and compute the commands (3.13), (3.21) and (3.24)."""
-        g = self.gain
-        new = TeleopState(
-            xd_m_f=state.xd_m_f + g * (xd_m - state.xd_m_f),
-            xd_s_f=state.xd_s_f + g * (xd_s - state.xd_s_f),
-            f_m_f=state.f_m_f + g * (f_m - state.f_m_f),
+        p = self.params
+        filt = np.empty((3, 3))
+        out = np.empty(8)
+        controller_tick(
+            self.gains,
+            p.k_h,
+            p.w_x,
+            p.w_c,
+            self.gain,
+            state.filt,
+            x_m,
+            xd_m,
+            f_m,
+            x_s,
+            xd_s,
+            c_d,
+            filt,
+            out,
         )
-        J = robot_jacobian(float(x_s[2]))
-        proj = projections(J, J, self.params.w_x, self.params.w_c)
-        z = self._zero
-        xd_s_des = slave_velocity_command(
-            self.params, new.f_m_f, z, x_m, x_s, new.xd_m_f, new.xd_s_f
+        return TeleopState(filt=filt), TeleopOutput(
+            xd_m_des=out[0:3], qd_s_des=out[3:5], f_c=out[5:8]
         )
-        xd_m_des = master_velocity_command(
-            self.params, proj, new.f_m_f, z, x_m, x_s, new.xd_m_f, new.xd_s_f, c_d
-        )
-        qd_s_des = proj.pinv @ np.concatenate([xd_s_des, c_d])  # (3.21)
-        f_c = felt_force(self._a, proj.uxx, proj.uxc, c_d)
-        return new, TeleopOutput(xd_m_des=xd_m_des, qd_s_des=qd_s_des, f_c=f_c, proj=proj)

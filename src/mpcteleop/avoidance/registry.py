@@ -1,0 +1,36 @@
+"""Assistance methods by name, so the CLI and the benchmarks build them the same way."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from ..errors import ConfigError
+from ..params import SystemParams
+from .base import Assistance, NoAssistance
+
+__all__ = ["ASSISTS", "make_assist"]
+
+
+def _mpc(obstacles: str) -> Callable[[SystemParams], Assistance]:
+    def build(params: SystemParams) -> Assistance:
+        from .mpc import MpcAssistance
+
+        return MpcAssistance(params, obstacles=obstacles)
+
+    return build
+
+
+ASSISTS: dict[str, Callable[[SystemParams], Assistance]] = {
+    "none": lambda params: NoAssistance(),
+    "mpc-points": _mpc("points"),
+    "mpc-lines": _mpc("segments"),
+}
+
+
+def make_assist(name: str, params: SystemParams) -> Assistance:
+    """Build the assistance ``name`` (``none``, ``mpc-points``, ``mpc-lines``)."""
+    try:
+        factory = ASSISTS[name]
+    except KeyError:
+        raise ConfigError(f"unknown assistance {name!r}; known: {', '.join(ASSISTS)}") from None
+    return factory(params)

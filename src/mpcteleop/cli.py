@@ -1,0 +1,131 @@
+"""Command-line interface: parse, load, call the library, set the exit code.
+
+Exit codes: 0 success, 2 bad input (a file, a parameter, a name), 1 anything unexpected.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+
+from tqdm import tqdm
+
+from .config import load_params, preset
+from .errors import MpcteleopError
+from .params import SystemParams
+
+__all__ = ["main"]
+
+
+def _parse_start(text: str) -> tuple[float, float, float]:
+    try:
+        x, y, theta_deg = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--start wants X,Y,THETA_DEG (metres, metres, degrees), got {text!r}"
+        ) from None
+    return (x, y, math.radians(theta_deg))
+
+
+def _params(args: argparse.Namespace) -> SystemParams:
+    base = preset(args.preset)
+    return load_params(args.params, base) if args.params else base
+
+
+def _progress_bar(label: str, enabled: bool) -> tuple[tqdm | None, object]:
+    if not enabled:
+        return None, None
+    bar = tqdm(total=100, desc=label, unit="%", file=sys.stderr, leave=False)
+
+    def update(share: float) -> None:
+        bar.n = round(100 * share)
+        bar.refresh()
+
+    return bar, update
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .sim.session import RunSpec, simulate, write_run
+
+    spec = RunSpec(
+        scenario=args.scenario,
+        world_file=args.world,
+        start=args.start,
+        assist=args.assist,
+        operator=args.operator,
+        duration_s=args.duration,
+        seed=args.seed,
+    )
+    params = _params(args)
+    bar, update = _progress_bar("simulate", not args.quiet)
+    trace = simulate(spec, params, progress=update)  # type: ignore[arg-type]
+    if bar is not None:
+        bar.close()
+    metrics = write_run(trace, args.out)
+    print(
+        f"{metrics['scenario']}: assist={metrics['assist']} operator={metrics['operator']} "
+        f"seed={metrics['seed']} collisions={metrics['collisions']} "
+        f"min_clearance={metrics['min_clearance_m']:.3f} m "
+        f"tracking_rms={metrics['tracking_rms_m']:.4f} m "
+        f"realtime_factor={metrics['realtime_factor']:.1f}"
+    )
+    print(f"wrote {args.out}/trace.npz, manifest.json, metrics.json, run.png")
+    return 0
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from .sim.scenarios import SCENARIOS
+
+    for sc in SCENARIOS.values():
+        print(f"{sc.name:10s} {sc.duration_s:5.1f} s  {sc.assist:10s}  {sc.description}")
+    return 0
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    from .avoidance.registry import ASSISTS
+
+    parser = argparse.ArgumentParser(
+        prog="mpcteleop",
+        description="Model-predictive collision avoidance for teleoperated mobile robots.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser("simulate", help="simulate one teleoperated run and write its trace")
+    where = sim.add_mutually_exclusive_group(required=True)
+    where.add_argument("--scenario", help="a built-in scenario (see `mpcteleop scenarios`)")
+    where.add_argument("--world", help="a world file: .yaml/.yml/.json or a MobileSim .map")
+    sim.add_argument("--start", type=_parse_start, help="start pose X,Y,THETA_DEG [m, m, deg]")
+    sim.add_argument("--assist", default="none", choices=sorted(ASSISTS))
+    sim.add_argument("--operator", default="path", help="path | careless | replay:FILE.csv")
+    sim.add_argument("--duration", type=float, help="simulated time [s] (scenario default)")
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--out", default="out/run", help="output folder (default out/run)")
+    sim.add_argument("--params", help="a TOML or YAML parameter file overriding the preset")
+    sim.add_argument("--preset", default="thesis", help="parameter preset (default thesis)")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    sim.set_defaults(func=_cmd_simulate)
+
+    scen = sub.add_parser("scenarios", help="list the built-in scenarios")
+    scen.set_defaults(func=_cmd_scenarios)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``mpcteleop`` command."""
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code: int = args.func(args)
+    except MpcteleopError as exc:
+        print(f"mpcteleop: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mpcteleop: interrupted", file=sys.stderr)
+        return 130
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

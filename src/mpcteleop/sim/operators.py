@@ -1,0 +1,303 @@
+"""Simulated operators: the hand that holds the master handle.
+
+Each operator is a block with explicit state and a step ``(state, view) -> (state, action)``.
+The hand force is what the master's F/T sensor reads (f_m). The thesis has no operator
+model; these are the project's:
+
+- :class:`PathOperator` wants to follow an intended path of waypoints. A hand impedance
+  pulls the handle toward the master pose that a carrot ``lookahead_m`` ahead on the path
+  asks for; it perceives the robot ``reaction_delay_s`` late and cannot push beyond its
+  force limit. It does not see the walls, so a path cut too close collides unassisted.
+- :class:`CarelessOperator` pushes with a constant force straight ahead (in the robot's
+  start heading) or toward a target.
+- :class:`ReplayOperator` replays a recorded force time series (CSV ``t, f_x, f_y, tau``).
+
+Operators that drive (path, careless) index when the handle nears the workspace edge: they
+hold the clutch until the handle is back at the centre.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from .._jit import jit
+from ..errors import FormatError
+from ..geometry import FloatArray
+from ..params import OperatorParams
+
+__all__ = [
+    "CarelessOperator",
+    "Operator",
+    "OperatorAction",
+    "OperatorView",
+    "PathOperator",
+    "ReplayOperator",
+    "read_force_csv",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class OperatorView:
+    """What the operator perceives at one tick.
+
+    Attributes
+    ----------
+    t_s : time [s]
+    x_h, xd_h : (3,) handle pose and velocity about the workspace centre (proprioception)
+    x_s : (3,) the robot pose as seen now (the operator applies its own delay)
+    offset : (3,) indexing offset: the master pose the controller uses is ``x_h + offset``
+    scaling : (3,) k_p
+    workspace : (3,) handle half-range [m, m, rad]
+    centred : asks whether the handle is back at the centre (to release the clutch)
+    """
+
+    t_s: float
+    x_h: FloatArray
+    xd_h: FloatArray
+    x_s: FloatArray
+    offset: FloatArray
+    scaling: FloatArray
+    workspace: FloatArray
+    centred: Callable[[], bool]
+
+
+@dataclass(frozen=True, slots=True)
+class OperatorAction:
+    force: FloatArray  # (3,) hand force on the handle [N, N, N m]
+    clutch: bool = False
+
+
+class Operator(Protocol):
+    name: str
+
+    def step(self, view: OperatorView) -> OperatorAction: ...
+
+
+def _index_decision(holding: bool, view: OperatorView, margin: float) -> bool:
+    """Hold the clutch from the workspace margin until the handle is centred again."""
+    if holding:
+        return not bool(view.centred())
+    x: list[float] = view.x_h.tolist()
+    w: list[float] = view.workspace.tolist()
+    return abs(x[0]) >= margin * w[0] or abs(x[1]) >= margin * w[1] or abs(x[2]) >= margin * w[2]
+
+
+class _Delay:
+    """A fixed delay line of robot poses, in ticks: the operator's reaction delay."""
+
+    def __init__(self, ticks: int) -> None:
+        self.ticks = ticks
+        self.buffer: list[FloatArray] = []
+        self.head = 0
+
+    def push(self, x: FloatArray) -> FloatArray:
+        """Store this tick's pose (the loop hands over a fresh array) and return the oldest."""
+        if len(self.buffer) <= self.ticks:
+            self.buffer.append(x)
+            return self.buffer[0]
+        self.buffer[self.head] = x
+        self.head = (self.head + 1) % len(self.buffer)
+        return self.buffer[self.head]
+
+
+def _polyline_arclength(path: FloatArray) -> FloatArray:
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+def _point_at(path: FloatArray, s_cum: FloatArray, s: float) -> FloatArray:
+    s = min(max(s, 0.0), float(s_cum[-1]))
+    return np.array([np.interp(s, s_cum, path[:, 0]), np.interp(s, s_cum, path[:, 1])])
+
+
+def _project_progress(path: FloatArray, s_cum: FloatArray, p: FloatArray, s_min: float) -> float:
+    """Arc length of the path point nearest to p, among those not behind ``s_min``."""
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    length2 = np.maximum((ab * ab).sum(axis=1), 1e-18)
+    r = np.clip(((p - a) * ab).sum(axis=1) / length2, 0.0, 1.0)
+    closest = a + r[:, None] * ab
+    s = s_cum[:-1] + r * np.sqrt(length2)
+    d = np.hypot(*(closest - p).T)
+    d = np.where(s >= s_min - 1e-9, d, np.inf)
+    return max(float(s[int(np.argmin(d))]), s_min)
+
+
+def _unwrap_near(angle: float, reference: float) -> float:
+    return reference + (angle - reference + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@jit
+def hand_force(
+    stiffness: FloatArray,
+    damping: FloatArray,
+    limit: FloatArray,
+    target_h: FloatArray,
+    x_h: FloatArray,
+    xd_h: FloatArray,
+    out: FloatArray,
+) -> None:
+    """Hand impedance ``clip(K (target - x_h) - B xd_h, -limit, limit)`` [N, N, N m] -> out."""
+    for i in range(3):
+        f = stiffness[i] * (target_h[i] - x_h[i]) - damping[i] * xd_h[i]
+        out[i] = min(limit[i], max(-limit[i], f))
+
+
+class PathOperator:
+    """Follows an intended path of waypoints with a hand impedance and a reaction delay.
+
+    The intent (the carrot and the handle pose it asks for) is re-planned every
+    ``plan_period_ticks``; the hand impedance acts every tick, as the physical hand does.
+    """
+
+    name = "path"
+
+    def __init__(
+        self, params: OperatorParams, path: FloatArray, tick_s: float, plan_period_ticks: int = 1
+    ) -> None:
+        self.params = params
+        self.path = np.asarray(path, dtype=float).reshape(-1, 2)
+        if self.path.shape[0] < 2:
+            raise ValueError("an intended path needs at least two waypoints")
+        self.s_cum = _polyline_arclength(self.path)
+        self.plan_period_ticks = plan_period_ticks
+        self.delay = _Delay(ticks=round(params.reaction_delay_s / tick_s))
+        self.progress_m = 0.0
+        self.holding = False
+        self._ticks = 0
+        self._target_h: FloatArray | None = None
+        self._k = np.asarray(params.stiffness, dtype=float)
+        self._b = np.asarray(params.damping, dtype=float)
+        self._lim = np.asarray(params.force_limit, dtype=float)
+
+    def _plan(self, seen: FloatArray, view: OperatorView) -> FloatArray:
+        self.progress_m = _project_progress(self.path, self.s_cum, seen[:2], self.progress_m)
+        carrot = _point_at(self.path, self.s_cum, self.progress_m + self.params.lookahead_m)
+        to_carrot = carrot - seen[:2]
+        heading = float(seen[2])
+        if math.hypot(to_carrot[0], to_carrot[1]) > 0.05:
+            heading = _unwrap_near(math.atan2(to_carrot[1], to_carrot[0]), heading)
+        # The robot pose the operator asks for, and the handle pose that asks for it.
+        wanted = np.array([carrot[0], carrot[1], heading])
+        return np.asarray(wanted / view.scaling - view.offset)
+
+    def step(self, view: OperatorView) -> OperatorAction:
+        seen = self.delay.push(view.x_s)
+        was_holding = self.holding
+        self.holding = _index_decision(self.holding, view, self.params.index_margin)
+        if self.holding:
+            return OperatorAction(force=np.zeros(3), clutch=True)
+        if self._target_h is None or was_holding or self._ticks % self.plan_period_ticks == 0:
+            self._target_h = self._plan(seen, view)
+        self._ticks += 1
+        force = np.empty(3)
+        hand_force(self._k, self._b, self._lim, self._target_h, view.x_h, view.xd_h, force)
+        return OperatorAction(force=force)
+
+    @property
+    def done(self) -> bool:
+        return self.progress_m >= float(self.s_cum[-1]) - 1e-6
+
+
+class CarelessOperator:
+    """Pushes with a constant force, straight ahead or toward a target, and never looks."""
+
+    name = "careless"
+
+    def __init__(
+        self, params: OperatorParams, start_heading: float, target: FloatArray | None = None
+    ) -> None:
+        self.params = params
+        self.start_heading = start_heading
+        self.target = None if target is None else np.asarray(target, dtype=float)
+        self.holding = False
+
+    def step(self, view: OperatorView) -> OperatorAction:
+        self.holding = _index_decision(self.holding, view, self.params.index_margin)
+        if self.holding:
+            return OperatorAction(force=np.zeros(3), clutch=True)
+        fx, fy, tau = self.params.push
+        heading = self.start_heading
+        if self.target is not None:
+            delta = self.target - view.x_s[:2]
+            heading = math.atan2(delta[1], delta[0])
+            # Turn the handle toward the target with the hand's rotational stiffness.
+            err = _unwrap_near(heading, float(view.x_s[2])) - float(view.x_s[2])
+            lim = self.params.force_limit[2]
+            tau = max(-lim, min(lim, self.params.stiffness[2] * err / view.scaling[2]))
+        c, s = math.cos(heading), math.sin(heading)
+        return OperatorAction(force=np.array([c * fx - s * fy, s * fx + c * fy, tau]))
+
+
+def read_force_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
+    """Read a force time series: a header row, then ``t [s], f_x [N], f_y [N], tau [N m]``.
+
+    Returns
+    -------
+    t : (N,) increasing times [s]; force : (N, 3)
+
+    Raises
+    ------
+    FormatError
+        Naming the file and line of a malformed row or a time that does not increase.
+    """
+    path = Path(path)
+    times: list[float] = []
+    rows: list[list[float]] = []
+    try:
+        handle = path.open(newline="", encoding="utf-8")
+    except OSError as exc:
+        raise FormatError(path, None, f"cannot read: {exc.strerror}") from None
+    with handle:
+        for line_no, row in enumerate(csv.reader(handle), start=1):
+            if not row or row[0].strip().startswith("#"):
+                continue
+            if line_no == 1 and not _is_number(row[0]):
+                continue  # header
+            if len(row) != 4:
+                raise FormatError(
+                    path, line_no, f"expected 4 columns t,f_x,f_y,tau, got {len(row)}"
+                )
+            try:
+                values = [float(v) for v in row]
+            except ValueError:
+                raise FormatError(path, line_no, f"not a number in {row!r}") from None
+            if times and values[0] <= times[-1]:
+                raise FormatError(path, line_no, f"time {values[0]} does not increase")
+            times.append(values[0])
+            rows.append(values[1:])
+    if not times:
+        raise FormatError(path, None, "no force samples")
+    return np.array(times), np.array(rows)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+class ReplayOperator:
+    """Replays a recorded hand-force time series, linearly interpolated; zero after its end."""
+
+    name = "replay"
+
+    def __init__(self, times_s: FloatArray, forces: FloatArray) -> None:
+        self.times_s = np.asarray(times_s, dtype=float)
+        self.forces = np.asarray(forces, dtype=float)
+
+    def step(self, view: OperatorView) -> OperatorAction:
+        t = view.t_s
+        if t > self.times_s[-1]:
+            return OperatorAction(force=np.zeros(3))
+        force = np.array([np.interp(t, self.times_s, self.forces[:, i]) for i in range(3)])
+        return OperatorAction(force=force)

@@ -1,0 +1,99 @@
+"""Build and run one simulation from names and files: what ``mpcteleop simulate`` does."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..avoidance.registry import make_assist
+from ..errors import ScenarioError
+from ..params import SystemParams
+from ..report.metrics import run_metrics
+from ..report.plots import plot_run
+from .loop import RunInfo, run
+from .operators import CarelessOperator, Operator, PathOperator, ReplayOperator, read_force_csv
+from .scenarios import get_scenario
+from .trace import Trace
+from .world import World, load_world
+
+__all__ = ["RunSpec", "make_operator", "resolve_world", "simulate", "write_run"]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What to run: a scenario name or a world file, the assistance, the operator, the seed."""
+
+    scenario: str | None = None
+    world_file: str | None = None
+    start: tuple[float, float, float] | None = None  # x [m], y [m], theta [rad]
+    assist: str = "none"
+    operator: str = "path"  # path | careless | replay:FILE
+    duration_s: float | None = None
+    seed: int = 0
+
+
+def resolve_world(spec: RunSpec) -> tuple[World, float, str]:
+    """The world, the default duration and the label of a run."""
+    if (spec.scenario is None) == (spec.world_file is None):
+        raise ScenarioError("give exactly one of a scenario name or a world file")
+    if spec.scenario is not None:
+        sc = get_scenario(spec.scenario)
+        world, duration, label = sc.world, sc.duration_s, sc.name
+    else:
+        world = load_world(str(spec.world_file))
+        duration, label = 30.0, world.name
+    if spec.start is not None:
+        world = world.with_start(np.asarray(spec.start, dtype=float))
+    if world.start is None:
+        raise ScenarioError(
+            f"world {spec.world_file} has no start pose (no Cairn: RobotHome); "
+            "pass --start X,Y,THETA_DEG"
+        )
+    return world, duration, label
+
+
+def make_operator(spec: str, world: World, params: SystemParams) -> Operator:
+    """Build the operator ``path``, ``careless`` or ``replay:FILE``."""
+    start = world.start
+    if start is None:
+        raise ScenarioError("an operator needs a start pose")
+    if spec == "path":
+        if world.path is None:
+            raise ScenarioError(
+                f"world {world.name!r} has no intended path; use --operator careless or replay:FILE"
+            )
+        return PathOperator(
+            params.operator, world.path, params.sim.tick_s, params.sim.operator_period_ticks
+        )
+    if spec == "careless":
+        return CarelessOperator(params.operator, float(start[2]))
+    if spec.startswith("replay:"):
+        times, forces = read_force_csv(spec.removeprefix("replay:"))
+        return ReplayOperator(times, forces)
+    raise ScenarioError(f"unknown operator {spec!r}; use path, careless or replay:FILE")
+
+
+def simulate(
+    spec: RunSpec, params: SystemParams, progress: Callable[[float], None] | None = None
+) -> Trace:
+    """Run ``spec`` and return its trace."""
+    world, default_duration, label = resolve_world(spec)
+    operator = make_operator(spec.operator, world, params)
+    assist = make_assist(spec.assist, params)
+    duration = spec.duration_s if spec.duration_s is not None else default_duration
+    info = RunInfo(scenario=label, assist=spec.assist, operator=spec.operator, seed=spec.seed)
+    return run(world, params, assist, operator, duration, spec.seed, info=info, progress=progress)
+
+
+def write_run(trace: Trace, out: str | Path) -> dict[str, Any]:
+    """Write trace.npz, manifest.json, metrics.json and run.png into ``out``; return metrics."""
+    out_dir = trace.save(out)
+    metrics = run_metrics(trace)
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    plot_run(trace, out_dir / "run.png")
+    return metrics

@@ -1,0 +1,130 @@
+"""The loop: rates, determinism, the trace and its physics."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mpcteleop.avoidance.base import AssistCommand, NoAssistance, Observation, Status
+from mpcteleop.params import SimParams, SonarParams, SystemParams
+from mpcteleop.report.metrics import lateral_velocity, run_metrics, tracking_error
+from mpcteleop.sim.loop import run
+from mpcteleop.sim.operators import CarelessOperator
+from mpcteleop.sim.scenarios import get_scenario
+from mpcteleop.sim.session import RunSpec, simulate
+from mpcteleop.sim.trace import Trace
+
+REQUIRED = {"t": 1, "x_s": 3, "xd_s": 3, "x_m": 3, "f_m": 3, "f_c": 3, "c_d": 3, "collision": 1}
+
+
+@pytest.fixture(scope="module")
+def wall_run() -> Trace:
+    return simulate(
+        RunSpec(scenario="wall", operator="careless", duration_s=8.0, seed=3), SystemParams()
+    )
+
+
+def test_trace_has_the_required_arrays(wall_run: Trace) -> None:
+    n = round(8.0 / 1e-3)
+    for name, cols in REQUIRED.items():
+        arr = wall_run[name]
+        assert arr.shape[0] == n and (arr.ndim == 1 if cols == 1 else arr.shape[1] == cols)
+    assert wall_run["collision"].dtype == bool
+    m = wall_run["sonar_t"].shape[0]
+    assert wall_run["sonar_range"].shape == (m, 8) and wall_run["sonar_points"].shape == (m, 8, 2)
+    np.testing.assert_allclose(wall_run["t"], np.arange(n) * 1e-3)  # time is tick * dt
+
+
+def test_rates_are_integer_tick_counts(wall_run: Trace) -> None:
+    # A sweep at every multiple of 200 ticks, starting at tick 0.
+    np.testing.assert_allclose(wall_run["sonar_t"], np.arange(0, 8000, 200) * 1e-3)
+    np.testing.assert_allclose(wall_run["mpc_t"], np.arange(0, 8000, 200) * 1e-3)
+
+
+def test_careless_run_hits_the_wall_without_penetration(wall_run: Trace) -> None:
+    m = run_metrics(wall_run)
+    assert m["collisions"] >= 1 and m["contact_time_s"] > 0
+    assert wall_run["clearance"].min() >= -1e-12
+    assert np.abs(lateral_velocity(wall_run)).max() < 1e-6
+    free = ~wall_run["collision"] & ~wall_run["clutch"]
+    assert tracking_error(wall_run)[free].max() < 0.05
+
+
+def test_same_seed_same_trace_other_seed_other_sonar(wall_run: Trace) -> None:
+    again = simulate(
+        RunSpec(scenario="wall", operator="careless", duration_s=8.0, seed=3), SystemParams()
+    )
+    for name in wall_run.arrays:
+        np.testing.assert_array_equal(again[name], wall_run[name])
+    other = simulate(
+        RunSpec(scenario="wall", operator="careless", duration_s=8.0, seed=4), SystemParams()
+    )
+    assert not np.array_equal(
+        np.nan_to_num(other["sonar_range"]), np.nan_to_num(wall_run["sonar_range"])
+    )
+
+
+def test_trace_round_trip(tmp_path: Path, wall_run: Trace) -> None:
+    wall_run.save(tmp_path)
+    back = Trace.load(tmp_path)
+    assert back.manifest == wall_run.manifest
+    for name, arr in wall_run.arrays.items():
+        np.testing.assert_array_equal(back[name], arr)
+
+
+def test_manifest_records_order_seed_and_params(wall_run: Trace) -> None:
+    m = wall_run.manifest
+    assert m["tick_order"] == ["sense", "avoid", "operate", "teleoperate", "integrate", "record"]
+    assert m["seed"] == 3 and m["params"]["teleop"]["scaling"] == [15.0, 15.0, 2.0]
+
+
+class _Probe:
+    """An assistance that records what it saw and commands a constant c_d."""
+
+    name = "probe"
+    obstacles = "none"
+
+    def __init__(self) -> None:
+        self.seen: list[Observation] = []
+
+    def reset(self) -> None:
+        self.seen.clear()
+
+    def step(self, obs: Observation) -> AssistCommand:
+        self.seen.append(obs)
+        return AssistCommand(c_d=np.array([0.05, 0.0, 0.0]), status=Status.OK)
+
+
+def test_latency_delays_the_command_and_the_hold_keeps_it() -> None:
+    sc = get_scenario("empty")
+    params = SystemParams(
+        mpc=SystemParams().mpc.__class__(latency_s=0.05), sim=SimParams(solve_period_ticks=100)
+    )
+    probe = _Probe()
+    op = CarelessOperator(params.operator, 0.0)
+    trace = run(sc.world, params, probe, op, 1.0, 0)
+    c = trace["c_d"][:, 0]
+    assert np.all(c[:50] == 0.0) and np.all(c[50:] == 0.05)
+    assert len(probe.seen) == 10
+    # The force history handed over ends just before the solve instant.
+    obs = probe.seen[3]
+    assert obs.t_s == pytest.approx(0.3)
+    assert obs.force_t_s[-1] == pytest.approx(0.299)
+
+
+def test_sequential_sonar_fires_eight_times_as_often() -> None:
+    sc = get_scenario("wall")
+    params = SystemParams(sonar=SonarParams(schedule="sequential"))
+    trace = run(sc.world, params, NoAssistance(), CarelessOperator(params.operator, 0.0), 1.0, 0)
+    assert trace["sonar_t"].shape[0] == 40
+    fired = np.isfinite(trace["sonar_range"])
+    assert fired.sum(axis=1).max() <= 1
+
+
+def test_empty_world_metrics_are_finite() -> None:
+    trace = simulate(RunSpec(scenario="empty", operator="path", duration_s=3.0), SystemParams())
+    m = run_metrics(trace)
+    assert (m["collisions"] == 0 and math.isinf(m["min_clearance_m"])) or m["min_clearance_m"] > 0
