@@ -75,6 +75,27 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .report.reproduce import reproduce
+
+    bars: dict[str, tqdm] = {}
+
+    def progress(label: str, share: float) -> None:
+        if args.quiet:
+            return
+        bar = bars.get(label)
+        if bar is None:
+            bar = bars[label] = tqdm(total=100, desc=label, unit="%", file=sys.stderr)
+        bar.n = round(100 * share)
+        bar.refresh()
+        if share >= 1.0:
+            bar.close()
+
+    report = reproduce(args.out, _params(args), quick=args.quick, seed=args.seed, progress=progress)
+    print(f"wrote {report} and {report.with_suffix('.html')}")
+    return 0
+
+
 def _cmd_scenarios(args: argparse.Namespace) -> int:
     from .sim.scenarios import SCENARIOS
 
@@ -107,8 +128,21 @@ def _build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=_cmd_simulate)
 
+    rep = sub.add_parser("reproduce", help="reproduce the experiments of chapter 6 and report")
+    rep.add_argument("--out", default="out/reproduce", help="output folder")
+    rep.add_argument("--quick", action="store_true", help="shorter runs (for CI)")
+    rep.add_argument("--seed", type=int, default=1)
+    rep.add_argument("--params", help="a TOML or YAML parameter file overriding the preset")
+    rep.add_argument("--preset", default="thesis", help="parameter preset (default thesis)")
+    rep.add_argument("--quiet", action="store_true", help="no progress bars")
+    rep.set_defaults(func=_cmd_reproduce)
+
     scen = sub.add_parser("scenarios", help="list the built-in scenarios")
     scen.set_defaults(func=_cmd_scenarios)
+
+    from .lines_cli import add_lines_parser, run_lines
+
+    add_lines_parser(sub).set_defaults(func=run_lines)
     return parser
 
 

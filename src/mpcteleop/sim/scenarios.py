@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ScenarioError
+from ..params import OperatorParams
 from .world import World
 
 __all__ = ["SCENARIOS", "Scenario", "get_scenario"]
@@ -27,6 +28,7 @@ class Scenario:
     duration_s: float
     assist: str  # the assistance the thesis used for this experiment
     description: str
+    operator: OperatorParams | None = None  # the scenario's operator, if not the default
 
 
 def _box(x0: float, y0: float, x1: float, y1: float) -> list[list[float]]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -12,7 +13,7 @@ import numpy as np
 
 from ..avoidance.registry import make_assist
 from ..errors import ScenarioError
-from ..params import SystemParams
+from ..params import OperatorParams, SystemParams
 from ..report.metrics import run_metrics
 from ..report.plots import plot_run
 from .loop import RunInfo, run
@@ -39,14 +40,19 @@ class RunSpec:
 
 def resolve_world(spec: RunSpec) -> tuple[World, float, str]:
     """The world, the default duration and the label of a run."""
+    world, duration, label, _ = _resolve(spec)
+    return world, duration, label
+
+
+def _resolve(spec: RunSpec) -> tuple[World, float, str, OperatorParams | None]:
     if (spec.scenario is None) == (spec.world_file is None):
         raise ScenarioError("give exactly one of a scenario name or a world file")
     if spec.scenario is not None:
         sc = get_scenario(spec.scenario)
-        world, duration, label = sc.world, sc.duration_s, sc.name
+        world, duration, label, operator = sc.world, sc.duration_s, sc.name, sc.operator
     else:
         world = load_world(str(spec.world_file))
-        duration, label = 30.0, world.name
+        duration, label, operator = 30.0, world.name, None
     if spec.start is not None:
         world = world.with_start(np.asarray(spec.start, dtype=float))
     if world.start is None:
@@ -54,7 +60,7 @@ def resolve_world(spec: RunSpec) -> tuple[World, float, str]:
             f"world {spec.world_file} has no start pose (no Cairn: RobotHome); "
             "pass --start X,Y,THETA_DEG"
         )
-    return world, duration, label
+    return world, duration, label, operator
 
 
 def make_operator(spec: str, world: World, params: SystemParams) -> Operator:
@@ -81,8 +87,11 @@ def make_operator(spec: str, world: World, params: SystemParams) -> Operator:
 def simulate(
     spec: RunSpec, params: SystemParams, progress: Callable[[float], None] | None = None
 ) -> Trace:
-    """Run ``spec`` and return its trace."""
-    world, default_duration, label = resolve_world(spec)
+    """Run ``spec`` and return its trace. A scenario's own operator model replaces
+    ``params.operator``."""
+    world, default_duration, label, operator_params = _resolve(spec)
+    if operator_params is not None:
+        params = dataclasses.replace(params, operator=operator_params)
     operator = make_operator(spec.operator, world, params)
     assist = make_assist(spec.assist, params)
     duration = spec.duration_s if spec.duration_s is not None else default_duration
