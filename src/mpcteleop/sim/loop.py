@@ -271,7 +271,7 @@ class _PointsModel:
     def __init__(self, params: SystemParams) -> None:
         from ..mapping.points import PointMemory
 
-        self.memory = PointMemory(params.mapper.n_sample)
+        self.memory = PointMemory(params.mapper, n_beams=len(params.sonar.units))
 
     def push(self, sweep_points: FloatArray) -> None:
         self.memory.push(sweep_points)

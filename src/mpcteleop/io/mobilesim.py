@@ -1,0 +1,154 @@
+"""Reader and writer of MobileSim / ARIA ``.map`` files, in SI units.
+
+The format (ARIA's ArMap): a first line ``2D-Map`` (or ``2D-Map-Ex...``), then header lines
+``Key: values`` such as ``LineMinPos: x y``, ``NumLines: n`` and
+``Cairn: Kind x y theta "description" ICON "name" [extra numbers]``, then sections opened by a
+line holding one word: ``LINES`` with one ``x1 y1 x2 y2`` wall per line and ``DATA`` with one
+``x y`` laser point per line. Lengths are millimetres and cairn headings degrees. Blank lines
+and ``;`` comments are skipped, unknown header keys and unknown sections are ignored (ARIA
+does the same), and a malformed row of LINES or DATA, or a malformed Cairn, raises
+:class:`~mpcteleop.errors.FormatError` with its line number.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shlex
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FormatError
+from ..geometry import FloatArray
+
+__all__ = ["Cairn", "MobileSimMap", "parse_map", "read_map", "write_map"]
+
+Cairn = tuple[str, float, float, float, str]  # (kind, x [m], y [m], theta [rad], name)
+
+_MM = 1e-3
+_SECTIONS = ("LINES", "DATA")
+
+
+@dataclass(frozen=True, slots=True)
+class MobileSimMap:
+    """A MobileSim map in SI units, world frame.
+
+    Attributes
+    ----------
+    lines : (M, 4) walls ``x1, y1, x2, y2`` [m]
+    points : (N, 2) laser points of the DATA section [m]
+    home : the first ``RobotHome`` cairn as (x [m], y [m], theta [rad]), or None
+    cairns : every cairn as (kind, x [m], y [m], theta [rad], name), in file order
+    """
+
+    lines: FloatArray = field(default_factory=lambda: np.zeros((0, 4)))
+    points: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    home: tuple[float, float, float] | None = None
+    cairns: list[Cairn] = field(default_factory=list)
+
+
+def read_map(path: str | os.PathLike[str]) -> MobileSimMap:
+    """Read a ``.map`` file; see the module notes for the format."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise FormatError(p, None, f"cannot read: {exc.strerror}") from None
+    return parse_map(text, source=p)
+
+
+def _numbers(tokens: list[str], n: int, what: str, source: object, lineno: int) -> list[float]:
+    if len(tokens) != n:
+        raise FormatError(source, lineno, f"{what} needs {n} numbers, got {len(tokens)}")
+    try:
+        values = [float(t) for t in tokens]
+    except ValueError:
+        raise FormatError(source, lineno, f"{what} has a non-numeric value: {tokens}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise FormatError(source, lineno, f"{what} has a non-finite value: {tokens}")
+    return values
+
+
+def _cairn(rest: str, source: object, lineno: int) -> Cairn:
+    try:
+        tok = shlex.split(rest, posix=True)
+    except ValueError as exc:
+        raise FormatError(source, lineno, f"malformed Cairn: {exc}") from None
+    if len(tok) < 4:
+        raise FormatError(source, lineno, "Cairn needs a kind, x, y and theta")
+    x, y, th = _numbers(tok[1:4], 3, "Cairn", source, lineno)
+    name = tok[6] if len(tok) > 6 else (tok[4] if len(tok) > 4 else "")
+    return (tok[0], x * _MM, y * _MM, math.radians(th), name)
+
+
+def parse_map(text: str, source: object = "<string>") -> MobileSimMap:
+    """Parse the text of a ``.map`` file; ``source`` names it in errors."""
+    raw = text.splitlines()
+    first = next((i for i, s in enumerate(raw) if s.strip() and not s.lstrip().startswith(";")),
+                 None)  # fmt: skip
+    if first is None or not raw[first].strip().startswith("2D-Map"):
+        raise FormatError(source, 1 if first is None else first + 1, "not a 2D-Map file")
+    lines: list[list[float]] = []
+    points: list[list[float]] = []
+    cairns: list[Cairn] = []
+    section = ""
+    for lineno, line in enumerate(raw[first + 1 :], start=first + 2):
+        s = line.split(";", 1)[0].strip()
+        if not s:
+            continue
+        head = s.split(None, 1)
+        if len(head) == 1 and head[0].isalpha() and head[0].isupper():
+            section = head[0]  # LINES, DATA, or a section of a newer format we skip
+            continue
+        if section == "LINES":
+            lines.append(_numbers(s.split(), 4, "a LINES row", source, lineno))
+        elif section == "DATA":
+            points.append(_numbers(s.split(), 2, "a DATA row", source, lineno))
+        elif section == "" and head[0] == "Cairn:":
+            cairns.append(_cairn(head[1] if len(head) > 1 else "", source, lineno))
+        elif section == "" and not head[0].endswith(":"):
+            raise FormatError(source, lineno, f"expected a 'Key:' header line, got {s[:40]!r}")
+    home = next(((c[1], c[2], c[3]) for c in cairns if c[0] == "RobotHome"), None)
+    return MobileSimMap(
+        lines=np.array(lines, dtype=float).reshape(-1, 4) * _MM,
+        points=np.array(points, dtype=float).reshape(-1, 2) * _MM,
+        home=home,
+        cairns=cairns,
+    )
+
+
+def _mm(v: float) -> str:
+    mm = v / _MM
+    r = round(mm)
+    return str(int(r)) if abs(mm - r) < 1e-9 else format(mm, ".10g")
+
+
+def write_map(m: MobileSimMap, path: str | os.PathLike[str]) -> None:
+    """Write ``m`` as a ``.map`` file that :func:`read_map` (and MobileSim) reads back.
+
+    Coordinates are written in millimetres, integers where they are whole; the header's
+    bounding boxes and counts are computed from the data.
+    """
+    out = ["2D-Map"]
+    if m.points.shape[0]:
+        lo, hi = m.points.min(axis=0), m.points.max(axis=0)
+        out.append(f"MinPos: {_mm(lo[0])} {_mm(lo[1])}")
+        out.append(f"MaxPos: {_mm(hi[0])} {_mm(hi[1])}")
+    out.append(f"NumPoints: {m.points.shape[0]}")
+    if m.lines.shape[0]:
+        ends = m.lines.reshape(-1, 2)
+        lo, hi = ends.min(axis=0), ends.max(axis=0)
+        out.append(f"LineMinPos: {_mm(lo[0])} {_mm(lo[1])}")
+        out.append(f"LineMaxPos: {_mm(hi[0])} {_mm(hi[1])}")
+    out.append(f"NumLines: {m.lines.shape[0]}")
+    for kind, x, y, th, name in m.cairns:
+        label = name.replace('"', "'")
+        deg = format(math.degrees(th), ".10g")
+        out.append(f'Cairn: {kind} {_mm(x)} {_mm(y)} {deg} "" ICON "{label}"')
+    out.append("LINES")
+    out.extend(" ".join(_mm(v) for v in row) for row in m.lines)
+    out.append("DATA")
+    out.extend(" ".join(_mm(v) for v in row) for row in m.points)
+    Path(path).write_text("\n".join(out) + "\n", encoding="utf-8")

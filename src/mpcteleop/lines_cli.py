@@ -1,0 +1,213 @@
+"""``mpcteleop lines``: extract Hough segments (Table 5.3) from a log, a map or a trace.
+
+``mpcteleop lines FILE [--sonar-like] [--out DIR] [--max-scans N]`` where FILE is
+
+* a CARMEN log (``.log`` or ``.log.gz``): every beam of every scan, or with ``--sonar-like``
+  the beams nearest the 8 P3-DX sonar headings cut at 1.7 m (the thesis's setting);
+* a MobileSim map (``.map``): its DATA points, with its LINES as ground truth; a map without
+  DATA points is sampled along its LINES every ``--line-step`` metres instead;
+* a saved trace (a folder holding ``trace.npz``, or the ``.npz`` itself): its
+  ``sonar_points`` (M, 8, 2), with ``walls`` (W, 4) as ground truth when present.
+
+Points are fed to the extractor frame by frame (a scan, a sweep). Writes ``segments.json``
+(a list of ``{x1, y1, x2, y2}`` in metres, world frame), ``metrics.json`` and
+``segments.png`` into ``--out``, and prints the metrics: ground-truth precision and recall
+when there are walls, and otherwise the online consistency (the share of each sampled
+frame's points already within 5 cm of the segments found before it; see
+:mod:`mpcteleop.report.segment_quality`). Exit status 0, or 2 for bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import FormatError
+from .geometry import FloatArray
+from .params import MapperParams
+
+__all__ = ["add_lines_parser", "main", "run_lines"]
+
+_CONSISTENCY_FRAMES = 200  # frames sampled for the online consistency
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    add = p.add_argument
+    add("file", type=Path, help="CARMEN .log/.log.gz, MobileSim .map, or trace")
+    add("--sonar-like", action="store_true",
+        help="CARMEN logs: keep the beams nearest the 8 sonar headings, cut at 1.7 m")  # fmt: skip
+    add("--out", type=Path, default=Path("lines_out"), help="output folder (default: lines_out)")
+    add("--max-scans", type=int, default=None, metavar="N",
+        help="use only the first N scans or sweeps")  # fmt: skip
+    add("--clear-explained", action="store_true",
+        help="also clear the cells a new segment explains (not the thesis's rule)")  # fmt: skip
+    add("--line-step", type=float, default=0.02, metavar="M",
+        help="sampling step along LINES of a map without DATA [m] (default 0.02)")  # fmt: skip
+    add("--no-plot", action="store_true", help="do not write segments.png")
+
+
+def add_lines_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register the ``lines`` subcommand on an ``argparse`` subparsers object."""
+    p: argparse.ArgumentParser = subparsers.add_parser(
+        "lines", help="extract line segments (Table 5.3) from a log, map or trace",
+        description=__doc__.split("\n\n")[0] if __doc__ else None,
+    )  # fmt: skip
+    _add_arguments(p)
+    p.set_defaults(func=run_lines)
+    return p
+
+
+def _sample_lines(lines: FloatArray, step: float) -> FloatArray:
+    pts = []
+    for x1, y1, x2, y2 in lines:
+        n = max(2, int(np.ceil(np.hypot(x2 - x1, y2 - y1) / step)) + 1)
+        t = np.linspace(0.0, 1.0, n)[:, None]
+        pts.append(np.array([x1, y1]) + t * np.array([x2 - x1, y2 - y1]))
+    return np.concatenate(pts) if pts else np.zeros((0, 2))
+
+
+def _load(args: argparse.Namespace) -> tuple[FloatArray, FloatArray | None, str]:
+    """Frames (F, n, 2) of world points [m] (NaN no echo), walls (W, 4) or None, a label."""
+    path: Path = args.file
+    name = path.name.lower()
+    if path.is_dir() or name.endswith(".npz"):
+        f = path / "trace.npz" if path.is_dir() else path
+        if not f.is_file():
+            raise FormatError(f, None, "no such trace file")
+        try:
+            with np.load(f, allow_pickle=False) as z:
+                if "sonar_points" not in z:
+                    raise FormatError(f, None, "the trace has no 'sonar_points' array")
+                frames = np.asarray(z["sonar_points"], dtype=float)
+                walls = np.asarray(z["walls"], dtype=float).reshape(-1, 4) if "walls" in z else None
+        except (OSError, ValueError) as exc:
+            raise FormatError(f, None, f"cannot read the trace: {exc}") from None
+        if frames.ndim != 3 or frames.shape[2] != 2:
+            raise FormatError(f, None, f"'sonar_points' must be (M, n, 2), got {frames.shape}")
+        return frames[: args.max_scans], walls, "trace"
+    if name.endswith(".map"):
+        from .io.mobilesim import read_map
+
+        m = read_map(path)
+        pts = m.points
+        label = "map DATA points"
+        if pts.shape[0] == 0:
+            print(f"{path}: no DATA points; sampling LINES every {args.line_step} m",
+                  file=sys.stderr)  # fmt: skip
+            pts, label = _sample_lines(m.lines, args.line_step), "map LINES samples"
+        return pts[None, :, :], m.lines, label
+    if name.endswith((".log", ".log.gz", ".gz", ".clf")):
+        from .io.carmen import read_log, scan_points, sonar_like
+
+        scans = read_log(path, max_scans=args.max_scans).scans
+        if len(scans) == 0:
+            raise FormatError(path, None, "no laser scans in the log")
+        if args.sonar_like:
+            return sonar_like(scans).points, None, "CARMEN log, sonar-like"
+        return scan_points(scans), None, "CARMEN log, full scans"
+    raise FormatError(path, None, "unknown input type (use .log, .log.gz, .map, .npz or a folder)")
+
+
+def _plot(out: Path, pts: FloatArray, segs: FloatArray, walls: FloatArray | None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    fig, ax = plt.subplots(figsize=(9, 7))
+    if pts.shape[0] > 200_000:
+        pts = pts[:: pts.shape[0] // 200_000 + 1]
+    ax.plot(pts[:, 0], pts[:, 1], ",", color="0.6")
+    if walls is not None and walls.shape[0]:
+        ax.add_collection(LineCollection(list(walls.reshape(-1, 2, 2)), colors="k", linewidths=0.5))
+    colours = plt.get_cmap("tab10")(np.arange(segs.shape[0]) % 10)
+    ax.add_collection(LineCollection(list(segs.reshape(-1, 2, 2)), colors=colours, linewidths=1.5))
+    ax.set_aspect("equal")
+    ax.autoscale()
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{segs.shape[0]} segments")
+    fig.savefig(out, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
+def run_lines(args: argparse.Namespace) -> int:
+    """Run ``mpcteleop lines`` with parsed arguments; returns the exit status."""
+    from tqdm import tqdm
+
+    from .mapping.hough import HoughMapper
+    from .report.segment_quality import consistency, evaluate_against_walls
+
+    try:
+        frames, walls, label = _load(args)
+    except FormatError as exc:
+        print(f"mpcteleop lines: {exc}", file=sys.stderr)
+        return 2
+    mapper = HoughMapper(MapperParams(), clear_explained=args.clear_explained)
+    stride = max(1, frames.shape[0] // _CONSISTENCY_FRAMES)
+    hits = total = 0
+    t_map = 0.0
+    long_input = frames.shape[0] >= 100
+    bar = tqdm(range(frames.shape[0]), desc="frames", file=sys.stderr, disable=not long_input,
+               mininterval=0.5)  # fmt: skip
+    for k in bar:
+        f = frames[k]
+        if k > 0 and k % stride == 0 and mapper.n_segments:
+            c = consistency(mapper.segments(), f)
+            n = int(np.isfinite(f).all(axis=1).sum())
+            if c is not None:
+                hits, total = hits + round(c * n), total + n
+        t0 = time.perf_counter()
+        mapper.add_points(f)
+        t_map += time.perf_counter() - t0
+    segs = mapper.segments()
+    pts = frames.reshape(-1, 2)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    metrics: dict[str, Any] = {
+        "input": str(args.file),
+        "kind": label,
+        "frames": int(frames.shape[0]),
+        "points": int(pts.shape[0]),
+        "segments": int(segs.shape[0]),
+        "points_discarded_line1": mapper.n_discarded,
+        "points_voted": mapper.n_voted,
+        "points_per_s": pts.shape[0] / t_map if t_map > 0 else None,
+    }
+    if total:
+        metrics["consistency_online"] = hits / total
+    if walls is not None:
+        q = evaluate_against_walls(segs, walls, pts)
+        metrics.update({k: v for k, v in q.to_dict().items() if k != "n_segments"})
+    out: Path = args.out
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        rows = [dict(zip(("x1", "y1", "x2", "y2"), map(float, s), strict=True)) for s in segs]
+        (out / "segments.json").write_text(json.dumps(rows, indent=1) + "\n")
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
+        if not args.no_plot:
+            _plot(out / "segments.png", pts, segs, walls)
+    except OSError as exc:
+        print(f"mpcteleop lines: {out}: cannot write: {exc.strerror}", file=sys.stderr)
+        return 2
+    for key, value in metrics.items():
+        print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``python -m mpcteleop.lines_cli``."""
+    parser = argparse.ArgumentParser(prog="mpcteleop lines", description=__doc__)
+    _add_arguments(parser)
+    return run_lines(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,76 @@
+"""Segment quality metrics on hand-computed answers, and the grid join against brute force."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from mpcteleop.geometry import point_segment_distance
+from mpcteleop.report.segment_quality import (
+    consistency,
+    evaluate_against_walls,
+    segment_quality,
+)
+
+WALLS = np.array([[0.0, 0.0, 4.0, 0.0], [0.0, 0.0, 0.0, 3.0]])
+SEGS = np.array(
+    [
+        [0.51, 0.0, 2.51, 0.0],  # on wall 0: matches
+        [0.21, -0.02, 1.01, 0.02],  # 2.86 deg, ends 2 cm off: matches
+        [1.0, 0.0, 2.0, math.tan(math.radians(8.0))],  # 8 deg: no
+        [1.0, 0.07, 2.0, 0.07],  # 7 cm off: no
+        [3.5, 0.0, 4.5, 0.0],  # runs 0.5 m past the wall's end: no
+    ]
+)
+SENSED = np.concatenate(
+    [
+        np.column_stack((0.005 + 0.01 * np.arange(200), np.zeros(200))),  # bins 0-39 of wall 0
+        np.column_stack((np.zeros(100), 0.005 + 0.01 * np.arange(100))),  # bins 0-19 of wall 1
+    ]
+)
+
+
+def test_known_answers_against_walls() -> None:
+    q = evaluate_against_walls(SEGS, WALLS, SENSED)
+    assert q.n_segments == 5 and q.n_walls == 2
+    assert q.precision == 2 / 5
+    assert q.sensed_length_m is not None and math.isclose(q.sensed_length_m, 60 * 0.05)
+    assert q.covered_length_m is not None and math.isclose(q.covered_length_m, 36 * 0.05)
+    assert q.recall is not None and math.isclose(q.recall, 36 / 60)  # bins 4-39 of wall 0
+    tilt = math.atan2(0.04, 0.8)
+    assert q.median_angle_error_rad is not None
+    assert math.isclose(q.median_angle_error_rad, tilt / 2)
+    assert q.median_offset_error_m is not None and math.isclose(q.median_offset_error_m, 0.01)
+
+
+def test_tolerances_are_parameters() -> None:
+    loose = evaluate_against_walls(SEGS, WALLS, SENSED, angle_tol_deg=10.0, dist_tol_m=0.15)
+    assert loose.precision == 4 / 5  # now the 8-degree and the 7-cm segments match too
+    none = evaluate_against_walls(np.zeros((0, 4)), WALLS, SENSED)
+    assert none.precision is None and none.recall == 0.0
+    assert none.median_angle_error_rad is None
+
+
+def test_consistency_known_answer_and_grid_join(rng: np.random.Generator) -> None:
+    on = np.column_stack((rng.uniform(0.51, 2.51, 10), rng.uniform(-0.04, 0.04, 10)))
+    off = on + np.array([0.0, 0.1])
+    assert consistency(SEGS[:1], np.concatenate((on, off))) == 0.5
+    assert consistency(SEGS[:1], np.full((3, 2), np.nan)) is None
+    segs = np.concatenate((rng.uniform(-5, 5, (300, 2)), np.zeros((300, 2))), axis=1)
+    segs[:, 2:] = segs[:, :2] + rng.normal(scale=1.5, size=(300, 2))
+    segs[:5, 2:] = segs[:5, :2]  # degenerate segments are points (E10)
+    pts = rng.uniform(-6, 6, (3000, 2))
+    brute = (point_segment_distance(pts, segs).min(axis=1) <= 0.05).mean()
+    assert consistency(segs, pts) == brute
+
+
+def test_combined_and_json_ready() -> None:
+    later = np.array([[1.0, 0.0], [1.0, 1.0]])
+    q = segment_quality(SEGS, walls=WALLS, sensed_points=SENSED, later_points=later)
+    d = q.to_dict()
+    assert d["precision"] == 2 / 5 and d["consistency"] == 0.5 and d["n_consistency_points"] == 2
+    json.dumps(d)
+    bare = segment_quality(SEGS).to_dict()
+    assert bare["n_segments"] == 5 and bare["precision"] is None
