@@ -34,7 +34,7 @@ def test_simulate_writes_trace_metrics_and_figure(tmp_path: Path) -> None:
         "--operator",
         "careless",
         "--duration",
-        "10",
+        "14",
         "--seed",
         "2",
         "--out",
@@ -60,7 +60,7 @@ def test_simulate_writes_trace_metrics_and_figure(tmp_path: Path) -> None:
     assert metrics["collisions"] >= 1 and metrics["seed"] == 2
     assert (tmp_path / "run.png").stat().st_size > 10_000
     with np.load(tmp_path / "trace.npz") as tr:
-        assert tr["x_s"].shape == (10000, 3)
+        assert tr["x_s"].shape == (14000, 3)
 
 
 def test_simulate_on_an_unseen_map_with_start(tmp_path: Path) -> None:
@@ -78,7 +78,7 @@ def test_simulate_on_an_unseen_map_with_start(tmp_path: Path) -> None:
         "--operator",
         "careless",
         "--duration",
-        "10",
+        "14",
         "--out",
         str(tmp_path / "o"),
         "--quiet",

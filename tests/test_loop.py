@@ -23,12 +23,12 @@ REQUIRED = {"t": 1, "x_s": 3, "xd_s": 3, "x_m": 3, "f_m": 3, "f_c": 3, "c_d": 3,
 @pytest.fixture(scope="module")
 def wall_run() -> Trace:
     return simulate(
-        RunSpec(scenario="wall", operator="careless", duration_s=8.0, seed=3), SystemParams()
+        RunSpec(scenario="wall", operator="careless", duration_s=14.0, seed=3), SystemParams()
     )
 
 
 def test_trace_has_the_required_arrays(wall_run: Trace) -> None:
-    n = round(8.0 / 1e-3)
+    n = round(14.0 / 1e-3)
     for name, cols in REQUIRED.items():
         arr = wall_run[name]
         assert arr.shape[0] == n and (arr.ndim == 1 if cols == 1 else arr.shape[1] == cols)
@@ -40,8 +40,8 @@ def test_trace_has_the_required_arrays(wall_run: Trace) -> None:
 
 def test_rates_are_integer_tick_counts(wall_run: Trace) -> None:
     # A sweep at every multiple of 200 ticks, starting at tick 0.
-    np.testing.assert_allclose(wall_run["sonar_t"], np.arange(0, 8000, 200) * 1e-3)
-    np.testing.assert_allclose(wall_run["mpc_t"], np.arange(0, 8000, 200) * 1e-3)
+    np.testing.assert_allclose(wall_run["sonar_t"], np.arange(0, 14000, 200) * 1e-3)
+    np.testing.assert_allclose(wall_run["mpc_t"], np.arange(0, 14000, 200) * 1e-3)
 
 
 def test_careless_run_hits_the_wall_without_penetration(wall_run: Trace) -> None:
@@ -55,12 +55,12 @@ def test_careless_run_hits_the_wall_without_penetration(wall_run: Trace) -> None
 
 def test_same_seed_same_trace_other_seed_other_sonar(wall_run: Trace) -> None:
     again = simulate(
-        RunSpec(scenario="wall", operator="careless", duration_s=8.0, seed=3), SystemParams()
+        RunSpec(scenario="wall", operator="careless", duration_s=14.0, seed=3), SystemParams()
     )
     for name in wall_run.arrays:
         np.testing.assert_array_equal(again[name], wall_run[name])
     other = simulate(
-        RunSpec(scenario="wall", operator="careless", duration_s=8.0, seed=4), SystemParams()
+        RunSpec(scenario="wall", operator="careless", duration_s=14.0, seed=4), SystemParams()
     )
     assert not np.array_equal(
         np.nan_to_num(other["sonar_range"]), np.nan_to_num(wall_run["sonar_range"])

@@ -280,12 +280,12 @@ class OperatorParams:
     (forward x, left y, torque), aligned with the robot's start heading.
     """
 
-    stiffness: Vec3 = (400.0, 400.0, 3.0)  # [N/m, N/m, N m/rad]
-    damping: Vec3 = (8.0, 8.0, 0.06)  # [N s/m, N s/m, N m s/rad]
-    force_limit: Vec3 = (12.0, 12.0, 2.0)  # [N, N, N m]
+    stiffness: Vec3 = (100.0, 100.0, 0.6)  # [N/m, N/m, N m/rad]
+    damping: Vec3 = (4.0, 4.0, 0.02)  # [N s/m, N s/m, N m s/rad]
+    force_limit: Vec3 = (5.0, 5.0, 1.0)  # [N, N, N m], the device's rating (Table 6.1)
     lookahead_m: float = 0.5
     reaction_delay_s: float = 0.15
-    push: Vec3 = (6.0, 0.0, 0.0)
+    push: Vec3 = (4.0, 0.0, 0.0)
     index_margin: float = 0.8  # share of the handle workspace at which the operator indexes
 
     def __post_init__(self) -> None:

@@ -72,10 +72,16 @@ def plot_run(trace: Trace, path: str | Path, title: str | None = None) -> Path:
     fig, ax = plt.subplots(figsize=(8, 7))
     draw_world(ax, trace, arrows=True)
     xy = trace["x_s"][:, :2]
-    # Frame the robot's neighbourhood rather than a whole large map.
+    # Frame the robot's neighbourhood, or the whole world when it is room-sized.
     pad = 1.5
     lo = xy.min(axis=0) - pad
     hi = xy.max(axis=0) + pad
+    walls = trace["walls"]
+    if walls.size:
+        wlo = np.minimum(walls[:, :2].min(axis=0), walls[:, 2:].min(axis=0)) - 0.3
+        whi = np.maximum(walls[:, :2].max(axis=0), walls[:, 2:].max(axis=0)) + 0.3
+        if np.all(whi - wlo < 15.0):
+            lo, hi = wlo, whi
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     m = trace.manifest

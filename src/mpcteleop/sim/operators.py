@@ -117,16 +117,33 @@ def _point_at(path: FloatArray, s_cum: FloatArray, s: float) -> FloatArray:
     return np.array([np.interp(s, s_cum, path[:, 0]), np.interp(s, s_cum, path[:, 1])])
 
 
+_PROGRESS_WINDOW_M = 1.0  # how far ahead of its last place the operator looks for the next
+_STALL_SPEED_M_S = 0.03  # the robot counts as held still below this speed
+_STALL_S = 1.0  # after this long held still, the operator re-aims ...
+_REAIM_SPEED_M_S = 0.3  # ... moving its aim along the path at this speed
+
+
 def _project_progress(path: FloatArray, s_cum: FloatArray, p: FloatArray, s_min: float) -> float:
-    """Arc length of the path point nearest to p, among those not behind ``s_min``."""
+    """Arc length of the path point nearest to p within ``[s_min, s_min + window]``.
+
+    Progress never goes back, and never jumps to a far leg of the route that happens to
+    pass near the robot (a pushed-back robot keeps its place on the path).
+    """
     a, b = path[:-1], path[1:]
     ab = b - a
     length2 = np.maximum((ab * ab).sum(axis=1), 1e-18)
+    length = np.sqrt(length2)
     r = np.clip(((p - a) * ab).sum(axis=1) / length2, 0.0, 1.0)
+    s = s_cum[:-1] + r * length
+    s = np.clip(s, s_min, s_min + _PROGRESS_WINDOW_M)
+    s = np.clip(s, s_cum[:-1], s_cum[1:])  # stay on each leg
+    r = (s - s_cum[:-1]) / length
     closest = a + r[:, None] * ab
-    s = s_cum[:-1] + r * np.sqrt(length2)
     d = np.hypot(*(closest - p).T)
-    d = np.where(s >= s_min - 1e-9, d, np.inf)
+    inside = (s >= s_min - 1e-9) & (s <= s_min + _PROGRESS_WINDOW_M + 1e-9)
+    d = np.where(inside, d, np.inf)
+    if not np.isfinite(d).any():
+        return s_min
     return max(float(s[int(np.argmin(d))]), s_min)
 
 
@@ -172,6 +189,9 @@ class PathOperator:
         self.progress_m = 0.0
         self.holding = False
         self._ticks = 0
+        self._tick_s = tick_s
+        self._last_seen: FloatArray | None = None
+        self._stalled_s = 0.0
         self._target_h: FloatArray | None = None
         self._k = np.asarray(params.stiffness, dtype=float)
         self._b = np.asarray(params.damping, dtype=float)
@@ -179,6 +199,14 @@ class PathOperator:
 
     def _plan(self, seen: FloatArray, view: OperatorView) -> FloatArray:
         self.progress_m = _project_progress(self.path, self.s_cum, seen[:2], self.progress_m)
+        # A stalled operator (the robot held still for a while) aims further along the path,
+        # as a person does at a corner the robot cannot take.
+        dt = self.plan_period_ticks * self._tick_s
+        moved = math.hypot(*(seen[:2] - self._last_seen)) if self._last_seen is not None else 1.0
+        self._last_seen = seen[:2].copy()
+        self._stalled_s = self._stalled_s + dt if moved < _STALL_SPEED_M_S * dt else 0.0
+        if self._stalled_s > _STALL_S:
+            self.progress_m = min(self.progress_m + _REAIM_SPEED_M_S * dt, float(self.s_cum[-1]))
         carrot = _point_at(self.path, self.s_cum, self.progress_m + self.params.lookahead_m)
         to_carrot = carrot - seen[:2]
         heading = float(seen[2])

@@ -89,47 +89,47 @@ def _corridor() -> Scenario:
 
 
 def _corner() -> Scenario:
-    # An L-shaped hallway turning left; the operator cuts the inner corner.
-    walls = [
-        [0.0, -0.8, 4.0, -0.8],
-        [4.0, -0.8, 4.0, 4.0],  # outer wall
-        [0.0, 0.8, 2.4, 0.8],
-        [2.4, 0.8, 2.4, 4.0],  # inner wall and corner at (2.4, 0.8)
-    ]
-    path = [[0.5, 0.0], [2.5, 0.1], [3.2, 1.0], [3.2, 3.5]]
+    # A room corner ahead-left: a wall across the way and one on the left meet at (4.0, 1.1);
+    # the operator heads into the corner; the free side is to the right.
+    walls = [[4.0, -2.5, 4.0, 1.1], [-0.5, 1.1, 4.0, 1.1], [-0.5, -2.5, 4.0, -2.5]]
+    path = [[0.3, 0.0], [2.0, 0.3], [4.1, 1.0]]
     world = _world(
         "corner",
         walls,
-        (0.5, 0.0, 0.0),
+        (0.3, 0.0, 10.0),
         path,
-        "Toward a corner; the path cuts the inner corner of an L-turn.",
+        "Toward a corner: walls ahead and on the left meet where the path ends.",
     )
-    return Scenario("corner", world, 20.0, "mpc-lines", world.description)
+    return Scenario("corner", world, 22.0, "mpc-lines", world.description)
 
 
 def _arena() -> Scenario:
+    # A 6 m x 4 m board arena. Boards across the route make the operator, who turns late
+    # and never looks, drive at them head-on and brush along them.
     walls = [
-        *_box(0.0, 0.0, 5.0, 4.0),
-        [2.0, 0.0, 2.0, 1.8],
-        [3.2, 4.0, 3.2, 2.2],
-        [0.0, 2.6, 1.0, 2.6],
+        *_box(0.0, 0.0, 6.0, 4.0),
+        [3.5, 0.0, 3.5, 1.6],  # board across the first leg
+        [1.6, 2.4, 1.6, 4.0],  # board hanging from the top wall
+        [4.2, 2.6, 5.2, 2.6],  # a free-standing board on the right
     ]
     path = [
-        [0.6, 0.6],
-        [1.7, 1.6],
-        [2.6, 2.2],
-        [3.4, 1.6],
-        [4.6, 0.6],
-        [4.6, 3.5],
-        [2.2, 3.0],
-        [0.6, 3.5],
+        [0.5, 0.5],
+        [3.55, 0.5],
+        [2.9, 1.0],
+        [2.9, 2.1],
+        [5.55, 2.1],
+        [5.6, 3.65],
+        [1.95, 3.6],
+        [1.72, 2.0],
+        [0.5, 2.0],
+        [0.5, 3.65],
     ]
     world = _world(
         "arena",
         walls,
-        (0.6, 0.6, 45.0),
+        (0.5, 0.5, 0.0),
         path,
-        "A board arena with several walls; the path grazes boards and corners.",
+        "A board arena with several walls; the route turns late at boards and brushes along them.",
     )
     return Scenario("arena", world, 45.0, "mpc-lines", world.description)
 
