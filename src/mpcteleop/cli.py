@@ -143,6 +143,12 @@ def _build_parser() -> argparse.ArgumentParser:
     from .lines_cli import add_lines_parser, run_lines
 
     add_lines_parser(sub).set_defaults(func=run_lines)
+
+    from .bench_cli import add_bench_closed_loop_parser
+
+    bench = sub.add_parser("bench", help="benchmarks: the MPC solvers, closed-loop sweeps")
+    bench_sub = bench.add_subparsers(dest="bench_command", required=True)
+    add_bench_closed_loop_parser(bench_sub)
     return parser
 
 

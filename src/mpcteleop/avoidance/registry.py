@@ -7,6 +7,9 @@ from collections.abc import Callable
 from ..errors import ConfigError
 from ..params import SystemParams
 from .base import Assistance, NoAssistance
+from .cbf import CbfFilter
+from .force_field import ForceField
+from .stop_zones import StopZones
 
 __all__ = ["ASSISTS", "make_assist"]
 
@@ -24,11 +27,15 @@ ASSISTS: dict[str, Callable[[SystemParams], Assistance]] = {
     "none": lambda params: NoAssistance(),
     "mpc-points": _mpc("points"),
     "mpc-lines": _mpc("segments"),
+    "force-field": lambda params: ForceField.from_system(params),
+    "stop-zones": lambda params: StopZones.from_system(params),
+    "cbf": lambda params: CbfFilter.from_system(params),
 }
 
 
 def make_assist(name: str, params: SystemParams) -> Assistance:
-    """Build the assistance ``name`` (``none``, ``mpc-points``, ``mpc-lines``)."""
+    """Build the assistance ``name``: ``none``, ``mpc-points``, ``mpc-lines`` (chapters 4-5),
+    or a baseline ``force-field``, ``stop-zones``, ``cbf``."""
     try:
         factory = ASSISTS[name]
     except KeyError:

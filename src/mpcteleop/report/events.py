@@ -19,12 +19,12 @@ from .metrics import cos_nu
 __all__ = ["EVENT_KINDS", "Episode", "ThesisEvent", "detect", "match"]
 
 EventKind = Literal["push-back", "negative torque"]
-EVENT_KINDS: dict[str, str] = {
-    "push-back": "planar f_c above PUSH_N opposing the operator (cos nu < 0)",
-    "negative torque": "f_c torque below -TORQUE_NM (a clockwise, right turn)",
-}
 PUSH_N = 0.5  # planar felt force that counts as a push [N]
 TORQUE_NM = 0.03  # felt torque that counts as a corrective turn [N m]
+EVENT_KINDS: dict[str, str] = {
+    "push-back": f"planar |f_c| above {PUSH_N} N opposing the operator's force (cos nu < 0)",
+    "negative torque": f"f_c torque below -{TORQUE_NM} N m (clockwise: a right turn)",
+}
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,134 @@
+"""Benchmark cases: a generated world, a randomly drawn operator and a simulation seed.
+
+A case is made from one explicit integer, its case seed, and nothing else: the world kind
+(and map file) and the operator from ``default_rng([case_seed, 0])`` and
+``default_rng([case_seed, 1])``, the world itself from ``case_seed``
+(:func:`~mpcteleop.sim.generator.generate_world`), the sonar noise of the run from
+``case_seed``. A sweep runs every case with every method (a paired design: all methods meet
+the same worlds, operators and noise). The held-out split is another seed range
+(:data:`~mpcteleop.sim.generator.SPLIT_OFFSETS`).
+
+Operators
+---------
+Drawn from the simulated operator models of :mod:`mpcteleop.sim.operators`, with parameters
+scaled about the preset's :class:`~mpcteleop.params.OperatorParams` (so that they follow
+its calibration):
+
+- ``path`` (probability 1 - ``careless_share``): follows the intended path; look-ahead
+  x U(0.6, 1.6), reaction delay x U(0.67, 2), hand stiffness x U(0.6, 1.4), damping
+  x U(0.7, 1.3), planar force limit x U(0.7, 1.2) (0.3-0.8 m, 0.1-0.3 s with the defaults).
+- ``careless``: pushes a constant force, the preset's push x U(0.6, 1.4), toward the goal
+  (turning toward it with the hand's rotational stiffness), never looking at the walls.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any, Literal
+
+import numpy as np
+
+from ..errors import ScenarioError
+from ..params import OperatorParams, SystemParams
+from ..sim.generator import GeneratedWorld, GeneratorParams, generate_world
+from ..sim.operators import CarelessOperator, Operator, PathOperator
+
+__all__ = ["Case", "OperatorSpec", "build_operator", "draw_case", "draw_operator"]
+
+CARELESS_SHARE = 0.25
+
+
+@dataclass(frozen=True, slots=True)
+class OperatorSpec:
+    """A simulated operator: its model and its parameters."""
+
+    kind: Literal["path", "careless"]
+    params: OperatorParams
+
+    def describe(self) -> dict[str, Any]:
+        """The drawn parameters, for the results file."""
+        p = self.params
+        if self.kind == "careless":
+            return {"kind": self.kind, "push_n": p.push[0]}
+        return {
+            "kind": self.kind,
+            "lookahead_m": p.lookahead_m,
+            "reaction_delay_s": p.reaction_delay_s,
+            "stiffness_n_m": p.stiffness[0],
+            "force_limit_n": p.force_limit[0],
+        }
+
+
+def draw_operator(
+    rng: np.random.Generator, base: OperatorParams, careless_share: float = CARELESS_SHARE
+) -> OperatorSpec:
+    """A random operator (module notes), its parameters drawn about ``base``."""
+    if rng.random() < careless_share:
+        k = float(rng.uniform(0.6, 1.4))
+        return OperatorSpec("careless", replace(base, push=(base.push[0] * k, 0.0, 0.0)))
+    ks, kd = float(rng.uniform(0.6, 1.4)), float(rng.uniform(0.7, 1.3))
+    kl = float(rng.uniform(0.7, 1.2))
+    params = replace(
+        base,
+        lookahead_m=base.lookahead_m * float(rng.uniform(0.6, 1.6)),
+        reaction_delay_s=base.reaction_delay_s * float(rng.uniform(2.0 / 3.0, 2.0)),
+        stiffness=(base.stiffness[0] * ks, base.stiffness[1] * ks, base.stiffness[2] * ks),
+        damping=(base.damping[0] * kd, base.damping[1] * kd, base.damping[2] * kd),
+        force_limit=(base.force_limit[0] * kl, base.force_limit[1] * kl, base.force_limit[2]),
+    )
+    return OperatorSpec("path", params)
+
+
+@dataclass(frozen=True, slots=True)
+class Case:
+    """One benchmark case (module notes).
+
+    Attributes
+    ----------
+    seed : the case seed; also the world's seed and the run's seed
+    kind : world kind
+    map_file : the ``.map`` of a ``map`` world, else None
+    operator : the drawn operator
+    """
+
+    seed: int
+    kind: str
+    map_file: str | None
+    operator: OperatorSpec
+
+    def world(self, params: GeneratorParams | None = None) -> GeneratedWorld:
+        """The case's world (deterministic in the seed)."""
+        return generate_world(self.kind, self.seed, params, self.map_file)
+
+
+def draw_case(
+    seed: int, kinds: tuple[str, ...], maps: tuple[str, ...], base: OperatorParams
+) -> Case:
+    """The case of ``seed``: kind uniform over ``kinds`` (``map``: a map uniform over ``maps``).
+
+    Raises
+    ------
+    ScenarioError
+        If ``kinds`` is empty, or holds ``map`` while ``maps`` is empty.
+    """
+    if not kinds:
+        raise ScenarioError("no world kinds to draw from")
+    if "map" in kinds and not maps:
+        raise ScenarioError("world kind 'map' needs at least one .map file")
+    rng = np.random.default_rng([seed, 0])
+    kind = str(kinds[int(rng.integers(len(kinds)))])
+    map_file = str(maps[int(rng.integers(len(maps)))]) if kind == "map" else None
+    operator = draw_operator(np.random.default_rng([seed, 1]), base)
+    return Case(seed=seed, kind=kind, map_file=map_file, operator=operator)
+
+
+def build_operator(spec: OperatorSpec, world: GeneratedWorld, params: SystemParams) -> Operator:
+    """The operator block of ``spec`` for ``world``."""
+    w = world.world
+    if w.start is None or w.path is None or w.goal is None:
+        raise ScenarioError(f"world {w.name!r} lacks a start, path or goal")
+    if spec.kind == "path":
+        return PathOperator(
+            spec.params, w.path, params.sim.tick_s, params.sim.operator_period_ticks
+        )
+    return CarelessOperator(spec.params, float(w.start[2]), target=w.goal)

@@ -1,0 +1,298 @@
+"""The closed-loop benchmark: many seeded runs of every assistance method, resumable.
+
+A sweep is N cases (:mod:`.cases`) times the listed methods. Each run is a
+:class:`RunTask`, and :func:`run_task` is a pure function of it: it rebuilds the world and
+the operator from the seeds, simulates (:func:`mpcteleop.sim.loop.run`), and returns the
+run's ``metrics.json`` (:func:`mpcteleop.report.metrics.run_metrics`) plus the goal and the
+case description. The sweep submits the tasks to an :class:`~.executors.Executor` and
+appends every finished record as one JSON line to ``results.jsonl``; started again on the
+same folder it skips the runs already there, so an interrupted sweep resumes. The folder's
+``sweep.json`` holds the sweep's fixed settings; a different sweep in the same folder is an
+error. At the end :mod:`.summary` writes ``summary.json``, ``summary.md`` and
+``summary.png``.
+
+Wall-clock quantities (:data:`TIMING_KEYS`) are the only fields that depend on the machine.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from ..avoidance.registry import make_assist
+from ..config import params_to_dict
+from ..errors import ConfigError, ScenarioError
+from ..params import SystemParams
+from ..report.metrics import run_metrics
+from ..sim.generator import SPLIT_OFFSETS, GeneratorParams
+from ..sim.loop import RunInfo, run
+from ..sim.trace import Trace
+from .cases import Case, build_operator, draw_case
+from .executors import Executor, ResultFuture
+
+__all__ = [
+    "TIMING_KEYS",
+    "RunTask",
+    "SweepConfig",
+    "goal_metrics",
+    "read_results",
+    "run_sweep",
+    "run_task",
+]
+
+TIMING_KEYS = frozenset({"realtime_factor", "mpc_solve_ms_p50", "mpc_solve_ms_p99", "wall_time_s"})
+RESULTS = "results.jsonl"
+SWEEP = "sweep.json"
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """One run: a case, a method, and the fixed settings of the sweep.
+
+    Attributes
+    ----------
+    case : world, operator and seeds
+    method : an assistance name of :data:`~mpcteleop.avoidance.registry.ASSISTS`
+    duration_s : simulated time [s]
+    params : every parameter of the system
+    generator : ranges of the random worlds
+    goal_tol_m : the goal counts as reached within this distance of the robot centre [m]
+    """
+
+    case: Case
+    method: str
+    duration_s: float
+    params: SystemParams
+    generator: GeneratorParams
+    goal_tol_m: float
+
+    @property
+    def key(self) -> str:
+        """Identifies the run within a sweep folder: ``<case seed>:<method>``."""
+        return f"{self.case.seed}:{self.method}"
+
+
+def goal_metrics(trace: Trace, goal: np.ndarray, tol_m: float) -> dict[str, Any]:
+    """``goal_reached`` and ``time_to_goal_s`` (first time within ``tol_m`` of the goal)."""
+    d = np.hypot(*(trace["x_s"][:, :2] - np.asarray(goal)[:2]).T)
+    hit = np.flatnonzero(d <= tol_m)
+    reached = bool(hit.size)
+    return {
+        "goal_reached": reached,
+        "time_to_goal_s": float(trace["t"][hit[0]]) if reached else None,
+        "final_goal_distance_m": float(d[-1]),
+    }
+
+
+def run_task(task: RunTask) -> dict[str, Any]:
+    """Simulate ``task`` and return its record (pure: the same task gives the same record,
+    up to :data:`TIMING_KEYS`)."""
+    t0 = time.perf_counter()
+    gw = task.case.world(task.generator)
+    world = gw.world
+    if world.goal is None:
+        raise ScenarioError(f"world {world.name!r} has no goal")
+    operator = build_operator(task.case.operator, gw, task.params)
+    assist = make_assist(task.method, task.params)
+    info = RunInfo(world.name, task.method, task.case.operator.kind, task.case.seed)
+    trace = run(world, task.params, assist, operator, task.duration_s, task.case.seed, info=info)
+    record: dict[str, Any] = {"key": task.key, "case_seed": task.case.seed, "method": task.method}
+    record |= run_metrics(trace)
+    record |= goal_metrics(trace, world.goal, task.goal_tol_m)
+    record |= {
+        "kind": gw.kind,
+        "map_file": task.case.map_file,
+        "design_clearance_m": gw.design_clearance_m,
+        "path_clearance_m": gw.path_clearance_m,
+        "intended_path_length_m": gw.path_length_m,
+        "operator_params": task.case.operator.describe(),
+        "wall_time_s": time.perf_counter() - t0,
+    }
+    return record
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A sweep: ``runs`` cases of ``split`` from case seed ``seed``, each run by ``methods``.
+
+    Case i has the seed ``SPLIT_OFFSETS[split] + seed + i``.
+    """
+
+    runs: int
+    methods: tuple[str, ...]
+    split: str = "heldout"
+    seed: int = 0
+    duration_s: float = 30.0
+    kinds: tuple[str, ...] = ("corridor", "doorway", "lturn", "clutter")
+    maps: tuple[str, ...] = ()
+    params: SystemParams = field(default_factory=SystemParams)
+    generator: GeneratorParams = field(default_factory=GeneratorParams)
+    goal_tol_m: float = 0.35
+
+    def __post_init__(self) -> None:
+        if self.runs < 1:
+            raise ConfigError(f"runs must be >= 1, got {self.runs}")
+        if not self.methods or len(set(self.methods)) != len(self.methods):
+            raise ConfigError(f"methods must be a non-empty list without repeats: {self.methods}")
+        if self.split not in SPLIT_OFFSETS:
+            raise ConfigError(f"split must be one of {', '.join(SPLIT_OFFSETS)}, got {self.split}")
+        span = min(v for v in SPLIT_OFFSETS.values() if v > 0)
+        if not (self.seed >= 0 and self.seed + self.runs <= span):
+            raise ConfigError(f"seed + runs must lie in [0, {span}], got {self.seed}+{self.runs}")
+        if not (self.duration_s > 0 and self.goal_tol_m > 0):
+            raise ConfigError("duration_s and goal_tol_m must be positive")
+
+    def fixed(self) -> dict[str, Any]:
+        """The settings a folder's runs share (all but ``runs`` and ``methods``)."""
+        return {
+            "split": self.split,
+            "seed": self.seed,
+            "duration_s": self.duration_s,
+            "kinds": list(self.kinds),
+            "maps": [str(Path(m).resolve()) for m in self.maps],
+            "params": params_to_dict(self.params),
+            "generator": json.loads(json.dumps(asdict(self.generator))),
+            "goal_tol_m": self.goal_tol_m,
+        }
+
+    def tasks(self) -> list[RunTask]:
+        """Every run of the sweep, case by case."""
+        offset = SPLIT_OFFSETS[self.split]
+        maps = tuple(str(Path(m).resolve()) for m in self.maps)
+        out = []
+        for i in range(self.runs):
+            case = draw_case(offset + self.seed + i, self.kinds, maps, self.params.operator)
+            for m in self.methods:
+                out.append(
+                    RunTask(case, m, self.duration_s, self.params, self.generator, self.goal_tol_m)
+                )
+        return out
+
+
+def read_results(path: Path) -> dict[str, dict[str, Any]]:
+    """The records of a results file by key (a later line wins); torn lines are skipped."""
+    out: dict[str, dict[str, Any]] = {}
+    if not path.is_file():
+        return out
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            continue  # a line cut by an interruption
+        if not (isinstance(rec, dict) and isinstance(rec.get("key"), str)):
+            continue
+        earlier = out.get(rec["key"])
+        if "error" in rec and earlier is not None and "error" not in earlier:
+            continue  # never let a failure hide an earlier success
+        out[rec["key"]] = rec
+    return out
+
+
+def _append(path: Path, record: dict[str, Any]) -> None:
+    """Append one JSON line and make it durable before the next run is counted."""
+    with path.open("a+", encoding="utf-8") as fh:
+        fh.seek(0, os.SEEK_END)
+        if fh.tell() > 0:
+            fh.seek(fh.tell() - 1)
+            if fh.read(1) != "\n":
+                fh.write("\n")  # close a line torn by an interruption
+        fh.write(json.dumps(record, allow_nan=False, default=_plain) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def _check_folder(out: Path, config: SweepConfig) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    manifest = out / SWEEP
+    fixed = json.loads(json.dumps(config.fixed()))
+    if manifest.is_file():
+        old = json.loads(manifest.read_text(encoding="utf-8"))
+        if old != fixed:
+            diff = sorted(k for k in fixed.keys() | old.keys() if old.get(k) != fixed.get(k))
+            raise ConfigError(
+                f"{out} holds another sweep (different {', '.join(diff)}); use another --out"
+            )
+    else:
+        manifest.write_text(json.dumps(fixed, indent=2) + "\n", encoding="utf-8")
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What a sweep did: records of the requested runs, and how many ran now or failed."""
+
+    records: list[dict[str, Any]]
+    ran: int
+    skipped: int
+    failed: int
+
+
+def run_sweep(
+    config: SweepConfig,
+    executor: Executor,
+    out: str | Path,
+    progress: bool = True,
+    task_fn: Callable[[RunTask], dict[str, Any]] = run_task,
+) -> SweepResult:
+    """Run the sweep's missing runs on ``executor``, appending to ``out/results.jsonl``.
+
+    Returns the records of all the sweep's runs (previous and new), in task order. A task
+    that raises is recorded with an ``error`` field and retried by the next resume.
+    """
+    out_dir = Path(out)
+    _check_folder(out_dir, config)
+    results = out_dir / RESULTS
+    tasks = config.tasks()
+    done = {k: r for k, r in read_results(results).items() if "error" not in r}
+    todo = [t for t in tasks if t.key not in done]
+    bar = tqdm(
+        total=len(tasks),
+        initial=len(tasks) - len(todo),
+        desc="closed-loop",
+        unit="run",
+        file=sys.stderr,
+        disable=not progress,
+    )
+    failed = 0
+    futures: dict[ResultFuture, RunTask] = {}
+    try:
+        for t in todo:
+            futures[executor.submit(task_fn, t)] = t
+        for fut in executor.as_completed(list(futures)):
+            task = futures[fut]
+            try:
+                record = fut.result()
+            except Exception as exc:
+                failed += 1
+                record = {
+                    "key": task.key,
+                    "case_seed": task.case.seed,
+                    "method": task.method,
+                    "error": f"{type(exc).__name__}: {exc}",
+                    "traceback": traceback.format_exc(limit=8),
+                }
+            _append(results, record)
+            if "error" not in record:
+                done[task.key] = record
+            bar.update(1)
+    finally:
+        bar.close()
+    records = [done[t.key] for t in tasks if t.key in done]
+    return SweepResult(
+        records=records, ran=len(todo), skipped=len(tasks) - len(todo), failed=failed
+    )

@@ -1,0 +1,183 @@
+"""Where benchmark runs execute: one small interface, three implementations.
+
+An :class:`Executor` is the part of :class:`concurrent.futures.Executor` the sweep needs:
+``submit(fn, arg)`` returns a future with ``result()``, and ``as_completed(futures)`` yields
+the futures as they finish. The sweep submits the same pure task function through any of:
+
+- :class:`InlineExecutor`: runs each task in this process when its result is first asked
+  for (debugging, tiny sweeps);
+- :class:`ProcessPoolExecutor`: a local pool of worker processes (``spawn`` start method,
+  so no lock or thread state of the parent is forked into the workers);
+- :class:`DaskExecutor`: a Dask distributed cluster (``dask.distributed.Client``) given by
+  its scheduler address or by a cluster object such as ``LocalCluster``; the workers must
+  have ``mpcteleop`` installed and see the same map files.
+
+Because every task carries its own seeds, no result depends on which executor or worker ran
+it.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import importlib
+import multiprocessing
+from collections.abc import Callable, Iterable, Iterator
+from types import TracebackType
+from typing import Any, Protocol, TypeVar
+
+__all__ = [
+    "DaskExecutor",
+    "Executor",
+    "InlineExecutor",
+    "ProcessPoolExecutor",
+    "ResultFuture",
+    "make_executor",
+]
+
+T = TypeVar("T")
+
+
+class ResultFuture(Protocol):
+    """What the sweep needs of a future."""
+
+    def result(self) -> Any: ...
+
+
+class Executor(Protocol):
+    """Submit tasks, collect them as they complete, close."""
+
+    def submit(self, fn: Callable[[T], Any], arg: T) -> ResultFuture: ...
+
+    def as_completed(self, futures: Iterable[ResultFuture]) -> Iterator[ResultFuture]: ...
+
+    def close(self) -> None: ...
+
+    def __enter__(self) -> Executor: ...
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None: ...
+
+
+class _ContextMixin:
+    def close(self) -> None:
+        return None
+
+    def __enter__(self) -> Any:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+class _LazyFuture:
+    """A future computed in the calling process the first time its result is asked for."""
+
+    def __init__(self, fn: Callable[[Any], Any], arg: Any) -> None:
+        self._fn, self._arg = fn, arg
+        self._done = False
+        self._value: Any = None
+        self._error: BaseException | None = None
+
+    def result(self) -> Any:
+        if not self._done:
+            try:
+                self._value = self._fn(self._arg)
+            except Exception as exc:  # re-raised on every result(), as a real future does
+                self._error = exc
+            self._done = True
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+
+class InlineExecutor(_ContextMixin):
+    """Runs the tasks one after the other in this process, in submission order."""
+
+    def submit(self, fn: Callable[[T], Any], arg: T) -> ResultFuture:
+        return _LazyFuture(fn, arg)
+
+    def as_completed(self, futures: Iterable[ResultFuture]) -> Iterator[ResultFuture]:
+        for f in futures:
+            with contextlib.suppress(Exception):  # the caller sees it through result()
+                f.result()
+            yield f
+
+
+class ProcessPoolExecutor(_ContextMixin):
+    """A local pool of ``workers`` processes (:class:`concurrent.futures.ProcessPoolExecutor`)."""
+
+    def __init__(self, workers: int) -> None:
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self.workers = workers
+        self._pool = cf.ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn")
+        )
+
+    def submit(self, fn: Callable[[T], Any], arg: T) -> ResultFuture:
+        return self._pool.submit(fn, arg)
+
+    def as_completed(self, futures: Iterable[ResultFuture]) -> Iterator[ResultFuture]:
+        return cf.as_completed(list(futures))  # type: ignore[arg-type]
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask_distributed() -> Any:
+    """``dask.distributed``, imported on first use (typed as Any: it ships no stubs)."""
+    return importlib.import_module("dask.distributed")
+
+
+class DaskExecutor(_ContextMixin):
+    """Tasks on a Dask distributed cluster.
+
+    Parameters
+    ----------
+    address : a scheduler address (``tcp://host:8786``) or a cluster object (``LocalCluster``)
+        that :class:`dask.distributed.Client` accepts
+
+    Raises
+    ------
+    ImportError
+        If ``dask.distributed`` is not installed (``pip install 'dask[distributed]'``).
+    """
+
+    def __init__(self, address: Any) -> None:
+        self._distributed = _dask_distributed()
+        self._client: Any = self._distributed.Client(address, set_as_default=False)
+
+    def submit(self, fn: Callable[[T], Any], arg: T) -> ResultFuture:
+        # pure=False: two identical submissions are two runs, never merged by key.
+        future: ResultFuture = self._client.submit(fn, arg, pure=False)
+        return future
+
+    def as_completed(self, futures: Iterable[ResultFuture]) -> Iterator[ResultFuture]:
+        # The client is not the process-wide default, so as_completed gets its event loop.
+        done = self._distributed.as_completed(
+            list(futures), loop=self._client.loop, raise_errors=False
+        )
+        return iter(done)
+
+    def close(self) -> None:
+        self._client.close()
+
+
+def make_executor(workers: int, scheduler: str | None = None) -> Executor:
+    """The executor of the CLI: Dask when ``scheduler`` is given, else a process pool of
+    ``workers`` processes, or in-process runs when ``workers`` is 0."""
+    if scheduler:
+        return DaskExecutor(scheduler)
+    if workers == 0:
+        return InlineExecutor()
+    return ProcessPoolExecutor(workers)

@@ -1,0 +1,167 @@
+"""``mpcteleop bench closed-loop``: the closed-loop benchmark sweep from the command line.
+
+The main CLI wires :func:`add_bench_closed_loop_parser` under its ``bench`` command; this
+module also runs alone: ``python -m mpcteleop.bench_cli closed-loop --runs 4``.
+
+Exit codes: 0 success, 2 bad input, 1 when some runs failed (they are in results.jsonl with
+an ``error`` field and run again on the next resume).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from .errors import ConfigError, MpcteleopError
+
+__all__ = ["add_bench_closed_loop_parser", "default_maps", "main", "run_bench_closed_loop"]
+
+DEFAULT_METHODS = "none,force-field,stop-zones,cbf"
+
+
+def default_maps() -> list[str]:
+    """The ``.map`` files of the shared data folder (``MPCTELEOP_SHARED_DATA`` or
+    ``../shared/data`` beside the repository), or none when it is absent."""
+    env = os.environ.get("MPCTELEOP_SHARED_DATA")
+    root = Path(env) if env else Path(__file__).resolve().parents[2].parent / "shared" / "data"
+    return sorted(str(p) for p in (root / "maps").glob("*.map"))
+
+
+def _csv(text: str) -> tuple[str, ...]:
+    return tuple(v.strip() for v in text.split(",") if v.strip())
+
+
+def add_bench_closed_loop_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``closed-loop`` command to ``subparsers`` (of a ``bench`` parser)."""
+    p: argparse.ArgumentParser = subparsers.add_parser(
+        "closed-loop",
+        help="many seeded closed-loop runs of each assistance method, with a summary",
+        description=(
+            "Run N generated cases (world, operator, seeds) with every method; results are "
+            "appended to OUT/results.jsonl as they finish (a rerun resumes), then "
+            "OUT/summary.json, summary.md and summary.png are written."
+        ),
+    )
+    p.add_argument("--runs", type=int, required=True, help="number of cases (each run per method)")
+    p.add_argument(
+        "--methods", type=_csv, default=_csv(DEFAULT_METHODS), help=f"default {DEFAULT_METHODS}"
+    )
+    p.add_argument("--workers", type=int, default=2, help="local processes (0: in-process)")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786): run there")
+    p.add_argument("--out", default="out/bench", help="output folder (default out/bench)")
+    p.add_argument(
+        "--split", default="heldout", choices=("train", "heldout"), help="seed range of cases"
+    )
+    p.add_argument("--seed", type=int, default=0, help="first case seed within the split")
+    p.add_argument("--duration", type=float, default=30.0, help="simulated time per run [s]")
+    p.add_argument(
+        "--kinds",
+        type=_csv,
+        default=_csv("corridor,doorway,lturn,clutter,map"),
+        help="world kinds (map: MobileSim maps, dropped when there are none)",
+    )
+    p.add_argument(
+        "--maps", nargs="*", help="MobileSim .map files or folders (default: the shared data)"
+    )
+    p.add_argument("--params", help="a TOML or YAML parameter file overriding the preset")
+    p.add_argument("--preset", default="thesis", help="parameter preset (default thesis)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run_bench_closed_loop)
+    return p
+
+
+def _maps(args: argparse.Namespace) -> tuple[str, ...]:
+    if args.maps is None:
+        return tuple(default_maps())
+    out: list[str] = []
+    for item in args.maps:
+        path = Path(item)
+        if path.is_dir():
+            out += sorted(str(p) for p in path.glob("*.map"))
+        elif path.is_file() and path.suffix == ".map":
+            out.append(str(path))
+        else:
+            raise ConfigError(f"--maps: {item} is neither a .map file nor a folder")
+    return tuple(out)
+
+
+def run_bench_closed_loop(args: argparse.Namespace) -> int:
+    """Run the sweep ``args`` describes; print the summary table; return the exit code."""
+    from .avoidance.registry import ASSISTS, make_assist
+    from .bench.closed_loop import SweepConfig, run_sweep
+    from .bench.executors import make_executor
+    from .bench.summary import summary_markdown, write_summary
+    from .config import load_params, preset
+    from .sim.generator import KINDS
+
+    params = preset(args.preset)
+    if args.params:
+        params = load_params(args.params, params)
+    for m in args.methods:
+        if m not in ASSISTS:
+            raise ConfigError(f"unknown method {m!r}; known: {', '.join(ASSISTS)}")
+        try:
+            make_assist(m, params)
+        except ImportError as exc:
+            raise ConfigError(f"method {m!r} is not available here: {exc}") from None
+    unknown = [k for k in args.kinds if k not in (*KINDS, "map")]
+    if unknown:
+        raise ConfigError(f"unknown world kind(s) {unknown}; known: {', '.join(KINDS)}, map")
+    maps = _maps(args)
+    kinds = tuple(args.kinds)
+    if "map" in kinds and not maps:
+        kinds = tuple(k for k in kinds if k != "map")
+        print("bench: no .map files found, world kind 'map' dropped", file=sys.stderr)
+    if not kinds:
+        raise ConfigError("no world kinds left to draw from")
+    if args.workers < 0:
+        raise ConfigError(f"--workers must be >= 0, got {args.workers}")
+    config = SweepConfig(
+        runs=args.runs,
+        methods=tuple(args.methods),
+        split=args.split,
+        seed=args.seed,
+        duration_s=args.duration,
+        kinds=kinds,
+        maps=maps,
+        params=params,
+    )
+    try:
+        executor = make_executor(args.workers, args.scheduler)
+    except ImportError as exc:
+        raise ConfigError(f"--scheduler needs dask[distributed]: {exc}") from None
+    with executor:
+        result = run_sweep(config, executor, args.out, progress=not args.quiet)
+    summary = write_summary(result.records, config.methods, args.out)
+    print(summary_markdown(summary), end="")
+    print(
+        f"ran {result.ran}, skipped {result.skipped} already done, failed {result.failed}; "
+        f"wrote {args.out}/results.jsonl, summary.json, summary.md, summary.png"
+    )
+    return 1 if result.failed else 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``python -m mpcteleop.bench_cli`` (``mpcteleop bench`` without the
+    main CLI)."""
+    parser = argparse.ArgumentParser(prog="mpcteleop bench", description="Benchmarks.")
+    sub = parser.add_subparsers(dest="bench_command", required=True)
+    add_bench_closed_loop_parser(sub)
+    args = parser.parse_args(argv)
+    try:
+        code: int = args.func(args)
+    except MpcteleopError as exc:
+        print(f"mpcteleop: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mpcteleop: interrupted; run the same command again to resume", file=sys.stderr)
+        return 130
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

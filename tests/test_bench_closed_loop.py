@@ -1,0 +1,154 @@
+"""The closed-loop benchmark: pure tasks, resume, statistics, executors and the CLI."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+from scipy import stats
+
+from mpcteleop.bench.closed_loop import (
+    RESULTS,
+    TIMING_KEYS,
+    RunTask,
+    SweepConfig,
+    read_results,
+    run_sweep,
+    run_task,
+)
+from mpcteleop.bench.executors import DaskExecutor, InlineExecutor, ProcessPoolExecutor
+from mpcteleop.bench.summary import summarize, t_interval, wilson_interval
+from mpcteleop.errors import ConfigError
+
+
+def _config(runs: int, methods: tuple[str, ...], duration_s: float = 3.0) -> SweepConfig:
+    """A small sweep on the training split: short runs in corridors and L-turns."""
+    return SweepConfig(
+        runs=runs,
+        methods=methods,
+        split="train",
+        duration_s=duration_s,
+        kinds=("corridor", "lturn"),
+    )
+
+
+def _strip(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Records without wall-clock fields, sorted by key."""
+    return sorted(
+        ({k: v for k, v in r.items() if k not in TIMING_KEYS} for r in records),
+        key=lambda r: r["key"],
+    )
+
+
+def test_run_task_is_pure_and_complete() -> None:
+    task = _config(1, ("cbf",)).tasks()[0]
+    a, b = run_task(task), run_task(task)
+    assert _strip([a]) == _strip([b])
+    for key in ("collisions", "min_clearance_m", "f_c_mean_n", "f_c_p95_n", "cos_nu_mean_active",
+                "operator_effort_n", "goal_reached", "time_to_goal_s", "kind"):  # fmt: skip
+        assert key in a
+    assert a["key"] == "0:cbf" and a["assist"] == "cbf" and a["duration_s"] == 3.0
+
+
+def test_wilson_and_t_intervals() -> None:
+    ci = wilson_interval(0, 10)
+    assert ci["value"] == 0.0 and ci["lo"] == 0.0 and ci["hi"] == pytest.approx(0.2775, abs=1e-4)
+    for n in (1, 3, 7, 50, 173):  # the interval contains the share even at 0 and 1
+        for k in (0, n):
+            ci = wilson_interval(k, n)
+            assert ci["lo"] <= ci["value"] <= ci["hi"]  # type: ignore[operator]
+    ci = wilson_interval(5, 10)
+    assert ci["lo"] == pytest.approx(0.2366, abs=1e-4) and ci["hi"] == pytest.approx(0.7634, 1e-4)
+    x = [1.0, 2.0, 4.0, 7.0]
+    lo, hi = stats.t.interval(0.95, 3, loc=3.5, scale=stats.sem(x))
+    ci2 = t_interval(x)
+    assert ci2["lo"] == pytest.approx(lo) and ci2["hi"] == pytest.approx(hi)
+    assert t_interval([2.0])["lo"] is None and t_interval([])["value"] is None
+
+
+def test_summary_pairs_cases() -> None:
+    recs = [
+        {"key": f"{i}:{m}", "case_seed": i, "method": m, "kind": "corridor",
+         "collisions": c, "goal_reached": c == 0, "f_c_mean_n": f}
+        for i in range(4)
+        for m, c, f in (("none", 1, 0.0), ("cbf", 0, 2.0))
+    ]  # fmt: skip
+    s = summarize(recs, ["none", "cbf"])
+    assert s["methods"]["none"]["collided"]["value"] == 1.0
+    assert s["methods"]["cbf"]["goal_reached"]["value"] == 1.0
+    assert s["paired"]["none"]["cbf"]["collisions"]["value"] == -1.0
+    assert s["paired"]["none"]["cbf"]["f_c_mean_n"]["value"] == 2.0
+
+
+def _boom(task: RunTask) -> dict[str, Any]:
+    raise AssertionError(f"{task.key} should have been skipped")
+
+
+def test_sweep_resumes_and_retries_failures(tmp_path: Path) -> None:
+    config = _config(2, ("none",))
+    first = run_sweep(config, InlineExecutor(), tmp_path, progress=False)
+    assert (first.ran, first.skipped, first.failed) == (2, 0, 0)
+    again = run_sweep(config, InlineExecutor(), tmp_path, progress=False, task_fn=_boom)
+    assert (again.ran, again.skipped) == (0, 2) and _strip(again.records) == _strip(first.records)
+    # An interruption tears the last line: it is ignored, and the next record starts afresh.
+    with (tmp_path / RESULTS).open("a") as fh:
+        fh.write('{"key": "torn')
+    assert len(read_results(tmp_path / RESULTS)) == 2
+    # More cases later: only the new one runs; a failure is recorded and retried next time.
+    bigger = _config(3, ("none",))
+    failing = run_sweep(bigger, InlineExecutor(), tmp_path, progress=False, task_fn=_boom)
+    assert (failing.ran, failing.failed, len(failing.records)) == (1, 1, 2)
+    assert "error" in read_results(tmp_path / RESULTS)["2:none"]
+    fixed = run_sweep(bigger, InlineExecutor(), tmp_path, progress=False)
+    assert (fixed.ran, fixed.failed, len(fixed.records)) == (1, 0, 3)
+    lines = (tmp_path / RESULTS).read_text().splitlines()
+    assert sum(1 for line in lines if line.startswith("{")) == len(lines)  # every line whole
+    # Another sweep in the same folder is refused.
+    other = _config(2, ("none",), duration_s=4.0)
+    with pytest.raises(ConfigError, match="duration_s"):
+        run_sweep(other, InlineExecutor(), tmp_path, progress=False)
+
+
+def test_dask_local_cluster_equals_the_process_pool(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("dask.distributed")
+    config = _config(2, ("none", "stop-zones"))
+    with ProcessPoolExecutor(2) as pool:
+        local = run_sweep(config, pool, tmp_path / "pool", progress=False)
+    cluster = distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+    )
+    try:
+        with DaskExecutor(cluster) as dask_exec:
+            remote = run_sweep(config, dask_exec, tmp_path / "dask", progress=False)
+    finally:
+        cluster.close()
+    assert local.failed == remote.failed == 0 and len(local.records) == 4
+    assert _strip(local.records) == _strip(remote.records)
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "mpcteleop.bench_cli", "closed-loop", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_cli_runs_a_tiny_sweep(tmp_path: Path) -> None:
+    out = tmp_path / "bench"
+    common = ["--runs", "2", "--duration", "3", "--kinds", "doorway", "--out", str(out)]
+    done = _cli(*common, "--methods", "none,force-field", "--workers", "0", "--quiet")
+    assert done.returncode == 0, done.stderr
+    assert "| force-field | 2 |" in done.stdout
+    for name in ("results.jsonl", "summary.json", "summary.md", "summary.png", "sweep.json"):
+        assert (out / name).is_file()
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["methods"]) == {"none", "force-field"}
+    assert _cli(*common, "--methods", "none,force-field", "--workers", "0").returncode == 0
+    bad = _cli(*common, "--methods", "none,teleport", "--workers", "0")
+    assert bad.returncode == 2 and "unknown method 'teleport'" in bad.stderr
