@@ -127,3 +127,30 @@ def test_simulate_real_map_careless(shared_data: Path, tmp_path: Path) -> None:
     assert out.returncode == 0, out.stderr
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["min_clearance_m"] >= -1e-12 and m["max_lateral_velocity_m_s"] < 1e-6
+
+
+def test_bench_solver_small_set(tmp_path: Path) -> None:
+    out = _cli(
+        "bench",
+        "solver",
+        "--sets",
+        "seg10",
+        "--episodes",
+        "2",
+        "--steps",
+        "2",
+        "--json",
+        str(tmp_path / "b.json"),
+    )
+    assert out.returncode == 0, out.stderr
+    res = json.loads((tmp_path / "b.json").read_text())["seg10"]
+    for solver in ("sqp", "slsqp"):
+        for key in ("p50_ms", "p99_ms", "success_rate", "speedup_vs_reference", "cost_gap"):
+            assert np.isfinite(res[solver][key])
+    assert res["slsqp"]["speedup_vs_reference"] == 1.0
+
+
+@pytest.mark.parametrize("sub", [["lines"], ["bench", "closed-loop"], ["reproduce"]])
+def test_every_subcommand_has_help(sub: list[str]) -> None:
+    out = _cli(*sub, "--help")
+    assert out.returncode == 0 and "usage: mpcteleop" in out.stdout

@@ -149,6 +149,9 @@ def _build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks: the MPC solvers, closed-loop sweeps")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True)
     add_bench_closed_loop_parser(bench_sub)
+    from .solver_cli import add_bench_solver_parser
+
+    add_bench_solver_parser(bench_sub)
     return parser
 
 

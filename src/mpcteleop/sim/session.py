@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from ..avoidance.base import Assistance
 from ..avoidance.registry import make_assist
 from ..errors import ScenarioError
 from ..params import OperatorParams, SystemParams
@@ -85,15 +86,21 @@ def make_operator(spec: str, world: World, params: SystemParams) -> Operator:
 
 
 def simulate(
-    spec: RunSpec, params: SystemParams, progress: Callable[[float], None] | None = None
+    spec: RunSpec,
+    params: SystemParams,
+    progress: Callable[[float], None] | None = None,
+    assist_override: Assistance | None = None,
 ) -> Trace:
-    """Run ``spec`` and return its trace. A scenario's own operator model replaces
-    ``params.operator``."""
+    """Run ``spec`` and return its trace.
+
+    A scenario's own operator model replaces ``params.operator``; ``assist_override`` runs
+    a ready-made assistance instead of building ``spec.assist`` (to wrap or instrument one).
+    """
     world, default_duration, label, operator_params = _resolve(spec)
     if operator_params is not None:
         params = dataclasses.replace(params, operator=operator_params)
     operator = make_operator(spec.operator, world, params)
-    assist = make_assist(spec.assist, params)
+    assist = assist_override if assist_override is not None else make_assist(spec.assist, params)
     duration = spec.duration_s if spec.duration_s is not None else default_duration
     info = RunInfo(scenario=label, assist=spec.assist, operator=spec.operator, seed=spec.seed)
     return run(world, params, assist, operator, duration, spec.seed, info=info, progress=progress)

@@ -1,0 +1,17 @@
+"""Solver benchmark: the production SQP against scipy SLSQP on the same MPC problems.
+
+The same as ``mpcteleop bench solver`` (see :mod:`mpcteleop.solver_cli`): synthetic
+near-wall sets and problems recorded from closed-loop runs, every solver timed in the same
+run, the speed-up against SLSQP and the cost gap to it.
+
+    python benchmarks/bench_solver.py [--sets ...] [--solvers sqp,slsqp] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import sys
+
+from mpcteleop.solver_cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,178 @@
+"""The MPC assistance of chapters 4 and 5 behind the :class:`.base.Assistance` interface.
+
+Each call builds the problem (4.23) (points, ``mpc-points``) or (5.18) (segments,
+``mpc-lines``) from the observation, solves it warm-started from the previous plan shifted by
+one step (E19; the first solve, or after a failure, starts from the free-space optimum of
+E14, and the better of the two starts by the merit is used), and applies only the first move
+(4.25). Outcomes (E16), as :class:`.base.Status`:
+
+- OK: every constraint met; INACTIVE: the same with no obstacle in reach;
+- SOFT: the problem is infeasible (e.g. the robot already within r) and the plan uses
+  collision slack: its first move is applied (it is the least-violating plan), unless it
+  heads toward the obstacle the robot is already within r of: the l1 penalty can prefer
+  cutting through a thin wall to get clear fast (the speed limit rules this out when the
+  robot starts clear, as a step is shorter than 2r), and then the brake below is applied;
+- FAILED: the solver broke a speed/force constraint or gave a non-finite plan: the fallback
+  *brake* is applied, ``c_d = -(w_x/w_c) P(theta) a f_m_hat``, the command that cancels the
+  operator's contribution to the predicted velocity (bounded: f_m_hat is clipped, E15);
+- LATE: with a ``deadline_s``, a solve that took longer is replaced by the brake too.
+
+``counts`` tallies the statuses (E16). solve_ms is the wall time of the whole step.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Literal
+
+import numpy as np
+
+from ..geometry import FloatArray
+from ..params import MpcParams, SystemParams, TeleopParams
+from .base import STATUS_NAMES, AssistCommand, Observation, ObstacleModel, Status
+from .forecast import history_needed_s
+from .model import ClosedLoopModel, build_model
+from .problem import (
+    MpcProblem,
+    build_problem,
+    commands,
+    first_command,
+    nearest_point,
+    shift_plan,
+    start_plans,
+)
+from .reference import solve_slsqp
+from .sqp import SolveResult, SqpSettings, solve_sqp
+
+__all__ = ["MpcAssistance"]
+
+
+class MpcAssistance:
+    """Model-predictive collision avoidance, (4.23) on points or (5.18) on segments.
+
+    Parameters
+    ----------
+    params : a SystemParams, or the pair (MpcParams, TeleopParams)
+    obstacles : 'points' (name ``mpc-points``) or 'segments' (name ``mpc-lines``)
+    solver : 'sqp' (production, :func:`.sqp.solve_sqp`) or 'slsqp' (reference)
+    settings : SQP tuning
+    deadline_s : if set, a step slower than this [s] wall time returns the brake (LATE)
+    warmup : solve a small problem at construction so that numba's first compilation (or
+        cache load) does not land in a timed loop
+    """
+
+    def __init__(
+        self,
+        params: SystemParams | tuple[MpcParams, TeleopParams],
+        obstacles: str = "segments",
+        solver: str = "sqp",
+        *,
+        settings: SqpSettings | None = None,
+        deadline_s: float | None = None,
+        warmup: bool = True,
+    ) -> None:
+        if isinstance(params, SystemParams):
+            mpc, teleop = params.mpc, params.teleop
+        else:
+            mpc, teleop = params
+        if obstacles not in ("points", "segments"):
+            raise ValueError(f"obstacles must be 'points' or 'segments', got {obstacles!r}")
+        if solver not in ("sqp", "slsqp"):
+            raise ValueError(f"solver must be 'sqp' or 'slsqp', got {solver!r}")
+        self.name = "mpc-points" if obstacles == "points" else "mpc-lines"
+        self._kind: Literal["points", "segments"] = (
+            "points" if obstacles == "points" else "segments"
+        )
+        self.obstacles: ObstacleModel = self._kind
+        self.mpc, self.teleop, self.solver = mpc, teleop, solver
+        self.settings = settings or SqpSettings()
+        self.deadline_s = deadline_s
+        self.model: ClosedLoopModel = build_model(teleop, mpc.step_s)
+        self.history_s = history_needed_s(mpc.forecast_window_s)
+        self.counts: dict[str, int] = {name: 0 for name in STATUS_NAMES.values()}
+        self._plan: FloatArray | None = None
+        if warmup:
+            self._warmup()
+
+    @property
+    def plan(self) -> FloatArray | None:
+        """The plan (2k,) behind the last command, None after a fallback."""
+        return self._plan
+
+    def reset(self) -> None:
+        """Forget the previous plan and the counts."""
+        self._plan = None
+        self.counts = {name: 0 for name in STATUS_NAMES.values()}
+
+    def starts(self, problem: MpcProblem) -> FloatArray:
+        """Candidate starting plans (c, 2k): the free-space optimum (E14), the brake, and the
+        previous plan shifted with its last step repeated or braking (E19). The solver
+        starts from the one of lowest merit."""
+        free, brake = start_plans(problem)
+        rows = [free, brake]
+        if self._plan is not None and self._plan.shape == free.shape:
+            rows += [shift_plan(self._plan), shift_plan(self._plan, brake[-2:])]
+        return np.vstack(rows)
+
+    def solve(self, problem: MpcProblem, starts: FloatArray) -> SolveResult:
+        """Run the configured solver on a problem from the candidate starts."""
+        if self.solver == "slsqp":
+            return solve_slsqp(problem, starts)
+        return solve_sqp(problem, starts, self.settings)
+
+    def step(self, obs: Observation) -> AssistCommand:
+        """Solve at the observation and return the first move (4.25); see the module notes."""
+        t0 = time.perf_counter()
+        problem = build_problem(obs, self.model, self.mpc, self._kind)
+        starts = self.starts(problem)
+        result = self.solve(problem, starts)
+        status, z, states = result.status, result.z, result.states
+        late = self.deadline_s is not None and time.perf_counter() - t0 > self.deadline_s
+        if late:
+            status = Status.LATE
+        if status == Status.SOFT and self._cuts_through(problem, states):
+            z, states = (
+                starts[1],
+                np.vstack([problem.x0[None, :3], commands(problem, starts[1])[1]]),
+            )
+        if status in (Status.FAILED, Status.LATE):
+            z = starts[1]
+            states = np.vstack([problem.x0[None, :3], commands(problem, z)[1]])
+        elif status == Status.OK and problem.obstacles.shape[0] == 0:
+            status = Status.INACTIVE
+        self._plan = result.z if status in (Status.OK, Status.INACTIVE, Status.SOFT) else None
+        c_d = first_command(problem, z)
+        self.counts[STATUS_NAMES[status]] += 1
+        return AssistCommand(
+            c_d=np.where(np.isfinite(c_d), c_d, 0.0),
+            status=status,
+            solve_ms=(time.perf_counter() - t0) * 1e3,
+            active_constraints=int(problem.obstacles.shape[0] * problem.k),
+            predicted=np.ascontiguousarray(states[1:, :3]),
+        )
+
+    @staticmethod
+    def _cuts_through(problem: MpcProblem, states: FloatArray) -> bool:
+        """Whether the first move heads toward the obstacle the robot is within r of."""
+        near = nearest_point(problem)
+        if near is None or states.shape[0] < 2:
+            return False
+        p0 = problem.x0[:2]
+        inside = float(np.hypot(*(near - p0))) < problem.params.radius_m
+        return inside and float((states[1, :2] - p0) @ (near - p0)) > 0.0
+
+    def _warmup(self) -> None:
+        """Compile (or load) the kernels on a tiny problem with one wall ahead."""
+        t = np.linspace(-self.history_s, 0.0, 5)
+        obs = Observation(
+            t_s=0.0,
+            x_s=np.zeros(3),
+            xd_s=np.array([0.3, 0.0, 0.0]),
+            force_t_s=t,
+            force=np.tile([3.0, 0.0, 0.0], (t.size, 1)),
+            points=np.array([[0.5, 0.0], [0.5, 0.1]]),
+            segments=np.array([[0.5, -1.0, 0.5, 1.0]]),
+        )
+        plan, counts = self._plan, dict(self.counts)
+        self.step(obs)
+        self._plan, self.counts = plan, counts

@@ -1,0 +1,374 @@
+"""The one MPC problem, (4.23) [thesis] and its segment form (5.18), shared by every solver.
+
+Decision variables (E18): ``z = (z_f,1, z_tau,1, ..., z_f,k, z_tau,k)``, the felt force in the
+robot frame per step (see :mod:`.model`); ``c_d,i = R(theta_i) cd_map z_i``. Step i runs from
+``t + (i-1) T_s`` to ``t + i T_s`` with theta frozen at the predicted heading at its start
+(E7) and the forecast force ``f_m_hat(t + i T_s)`` (4.7); the constraints bind the predicted
+state at ``t + i T_s``. The problem is
+
+    min  H(z) + rho_col sum_i s_i                      cost (4.21), smooth at f_c = 0 (E14)
+    s.t. r - d(p_i, o_j) <= s_i,  s_i >= 0             (4.18) / (5.18), soft (E8, E16, E17)
+         |v_xy,i|^2 <= TV^2,  |theta_dot_i| <= RV       (4.11), (4.12), E5
+         |f_m_hat,i + f_c,i| <= F elementwise          (4.13), E6
+
+with ``cos nu = f_c . f_m_hat / ((sqrt(|f_c|^2 + eps^2) + eps) (|f_m_hat| + eps))``: the
+norm of (4.20) made smooth at 0, with the same asymptote, so the free-space optimum keeps
+``|f_c| ~ (lambda eps / 2)^(1/3)`` (E14). The hard constraints are normalised by their
+thresholds. Obstacles farther than the robot can reach are culled (:func:`reach_radius`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from ..geometry import FloatArray
+from ..params import MpcParams
+from ._collision import Arrays, IntArray, _collision, _cull_kernel
+from ._kernels import (
+    N_HARD,
+    _cost,
+    _hard,
+    _merit,
+    _predict,
+    _starts,
+    fill_general,
+    source_fingerprint,
+)
+from .base import Observation
+from .forecast import forecast_and_bound
+from .model import ClosedLoopModel, _theta_sequence, fill_general_matrices
+
+__all__ = [
+    "COLLISION_PENALTY_PER_M",
+    "N_HARD",
+    "Arrays",
+    "Evaluation",
+    "IntArray",
+    "MpcProblem",
+    "brake_plan",
+    "build_problem",
+    "commands",
+    "evaluate",
+    "fill_general",
+    "fill_matrices",
+    "first_command",
+    "free_space_guess",
+    "kernel_arrays",
+    "nearest_point",
+    "new_workspace",
+    "objective",
+    "reach_radius",
+    "shift_plan",
+    "source_fingerprint",
+    "start_plans",
+    "violations",
+]
+
+COLLISION_PENALTY_PER_M = 1e5  # rho_col: cost of 1 m of collision slack (E16)
+HARD_PENALTY = 1e5  # merit weight of a normalised speed/force violation (SQP only)
+CULL_MARGIN_M = 0.05  # added to the reach radius (covers solver tolerances)
+SHARPNESS = 100.0  # of the smooth step (5.19)
+
+
+@dataclass(frozen=True, slots=True)
+class MpcProblem:
+    """One instance of (4.23)/(5.18), ready for the kernels.
+
+    Attributes
+    ----------
+    model : the closed-loop model
+    params : the MPC parameters
+    x0 : (6,) ``[X_s; X_s_dot]`` at the solve
+    f_hat : (k, 3) forecast forces (4.7) for the prediction and the cost [N, N, N m]
+    f_con : (k, 3) the forecast clipped to the force threshold, for (4.13) (E15)
+    obstacles : (N, 2) points or (N, 4) segments that survived the culling [m], nearest
+        to the start first
+    obstacle_d0 : (N,) their distances to the start position [m]
+    kind : 'points' or 'segments'
+    n_obstacles : number of obstacles before culling
+    reach_m : culling radius around the start position [m]
+    prm : packed scalars ``lambda, eps, r, TV, RV, rho_col, rho_hard, thesis, kind, sharpness``
+    w, Q, F : (k,), (3,), (3,) step weights, force weights, force thresholds
+    """
+
+    model: ClosedLoopModel
+    params: MpcParams
+    x0: FloatArray
+    f_hat: FloatArray
+    f_con: FloatArray
+    obstacles: FloatArray
+    obstacle_d0: FloatArray
+    kind: Literal["points", "segments"]
+    n_obstacles: int
+    reach_m: float
+    prm: FloatArray
+    w: FloatArray
+    Q: FloatArray
+    F: FloatArray
+
+    @property
+    def k(self) -> int:
+        return int(self.f_hat.shape[0])
+
+
+def reach_radius(model: ClosedLoopModel, mpc: MpcParams, x0: FloatArray) -> float:
+    """Distance within which an obstacle can constrain the plan [m]: the culling radius.
+
+    A plan meeting the speed constraint (4.11) at every step end moves at most
+    ``T_s TV + (|v_start| + TV) / decay`` in a step (the velocity block of (4.4) is stable
+    with slowest rate ``decay``); the sum over k steps, plus r and a margin, bounds where a
+    constraint (4.18) can bind. So culling is exact and the solve does not grow with the map.
+    """
+    k, ts, tv = mpc.horizon_steps, mpc.step_s, mpc.speed_threshold_m_s
+    t = model.teleop
+    decay = t.cutoff_rad_s * (1.0 - max(t.w_x / (t.w_x + t.w_c), 0.0) * (1.0 - min(t.omega)))
+    v0 = math.hypot(float(x0[3]), float(x0[4]))
+    travel = k * ts * tv + (v0 + tv + 2.0 * (k - 1) * tv) / max(decay, 1e-9)
+    return travel + mpc.radius_m + CULL_MARGIN_M
+
+
+def _cull(
+    obstacles: FloatArray, kind: str, centre: FloatArray, reach: float
+) -> tuple[FloatArray, FloatArray]:
+    """Obstacles within ``reach`` of ``centre``, sorted by that distance; the culling.
+
+    One compiled pass over the map (cheap for 10,000 segments). Returns (obstacles (N, 2|4),
+    distances (N,) [m]).
+    """
+    cols = 2 if kind == "points" else 4
+    o = np.ascontiguousarray(np.asarray(obstacles, dtype=float).reshape(-1, cols))
+    keep, dist = np.empty(o.shape[0], np.int64), np.empty(o.shape[0])
+    n = _cull_kernel(o, kind == "points", float(centre[0]), float(centre[1]), reach, keep, dist)
+    order = np.argsort(dist[:n], kind="stable")
+    return np.ascontiguousarray(o[keep[:n][order]]), np.ascontiguousarray(dist[:n][order])
+
+
+def build_problem(
+    obs: Observation,
+    model: ClosedLoopModel,
+    mpc: MpcParams,
+    obstacles: Literal["points", "segments"],
+) -> MpcProblem:
+    """Assemble (4.23) (points) or (5.18) (segments) from an observation; E15, E17.
+
+    The state is ``[x_s; xd_s]`` of the observation; the forecast (4.7) is bounded as
+    :mod:`.forecast` explains (E15); obstacles out of reach are culled (:func:`reach_radius`).
+    """
+    x0 = np.concatenate([np.asarray(obs.x_s, float), np.asarray(obs.xd_s, float)])
+    x0 = np.where(np.isfinite(x0), x0, 0.0)
+    F = np.asarray(mpc.force_threshold, dtype=float)
+    f_hat, _bound = forecast_and_bound(
+        obs.t_s, obs.force_t_s, obs.force, horizon_steps=mpc.horizon_steps, step_s=mpc.step_s,
+        window_s=mpc.forecast_window_s, mode=mpc.forecast, threshold=F,
+    )  # fmt: skip
+    raw = obs.points if obstacles == "points" else obs.segments
+    reach = reach_radius(model, mpc, x0)
+    culled, d0 = _cull(raw, obstacles, x0[:2], reach)
+    prm = np.array([
+        mpc.angle_weight, mpc.eps, mpc.radius_m, mpc.speed_threshold_m_s,
+        mpc.turn_rate_threshold_rad_s, COLLISION_PENALTY_PER_M, HARD_PENALTY,
+        1.0 if mpc.distance == "thesis" else 0.0, 0.0 if obstacles == "points" else 1.0,
+        SHARPNESS,
+    ])  # fmt: skip
+    return MpcProblem(
+        model=model, params=mpc, x0=x0, f_hat=f_hat, f_con=np.clip(f_hat, -F, F),
+        obstacles=culled, obstacle_d0=d0, kind=obstacles,
+        n_obstacles=int(np.asarray(raw).reshape(-1, 2 if obstacles == "points" else 4).shape[0]),
+        reach_m=reach, prm=prm, w=np.asarray(mpc.step_weights, dtype=float),
+        Q=np.asarray(mpc.force_weight, dtype=float), F=F,
+    )  # fmt: skip
+
+
+# ---------------------------------------------------------------- Python interface --------
+
+
+def kernel_arrays(problem: MpcProblem) -> tuple[Arrays, Arrays]:
+    """The problem as the tuples the kernels take: model arrays and problem arrays."""
+    m = problem.model
+    mdl = (m.Ad0, m.Bd0, m.KA, m.KB, m.cd_map, m.ff_map, m.a_inv, m.gen)
+    pb = (problem.x0, problem.f_hat, problem.w, problem.Q, problem.F, problem.obstacles)
+    return mdl, (*pb, problem.prm, problem.f_con, problem.obstacle_d0)
+
+
+def fill_matrices(problem: MpcProblem, z: FloatArray, ws: Arrays) -> bool:
+    """Prepare ws for the kernels at plan z; returns their ``iso`` flag (E7).
+
+    Isotropic models need nothing (the kernels rotate); otherwise scipy fills the matrices.
+    """
+    m = problem.model
+    if not m.isotropic:
+        _theta_sequence(problem.x0, problem.f_hat, z, m.Ad0, m.Bd0, m.cd_map, ws[0])
+        fill_general_matrices(ws[0], m.gen, ws[1], ws[2], ws[3], ws[4])
+    return m.isotropic
+
+
+def new_workspace(problem: MpcProblem) -> Arrays:
+    """Scratch arrays of the prediction: thetas, Ads, Bds, dAds, dBds, states, jac."""
+    k = problem.k
+    mats = tuple(np.empty((k, 6, 6)) for _ in range(4))
+    return (np.empty(k), *mats, np.empty((k + 1, 6)), np.empty((k + 1, 6, 2 * k)))
+
+
+@dataclass(frozen=True, slots=True)
+class Evaluation:
+    """Everything about one plan, with every obstacle (no pre-selection).
+
+    cost : H(z) of (4.21); grad (2k,); hess (2k, 2k) exact
+    hard : (9k,) normalised speed/turn/force constraints (<= 0 is feasible); hard_jac (9k, 2k)
+    clearance_viol : (k,) ``max_j (r - d)`` per step (<= 0 is collision-free)
+    collision : (M,) ``r - d`` for every (step, obstacle); collision_jac (M, 2k);
+    collision_step : (M,) the step of each row
+    states : (k + 1, 6) the prediction
+    """
+
+    cost: float
+    grad: FloatArray
+    hess: FloatArray
+    hard: FloatArray
+    hard_jac: FloatArray
+    clearance_viol: FloatArray
+    collision: FloatArray
+    collision_jac: FloatArray
+    collision_step: IntArray
+    states: FloatArray
+
+
+def evaluate(problem: MpcProblem, z: FloatArray) -> Evaluation:
+    """Cost, constraints and their exact derivatives at plan z: (4.21), (4.23), (5.18)."""
+    z = np.ascontiguousarray(z, dtype=float)
+    k, n = problem.k, 2 * problem.k
+    mdl, pb = kernel_arrays(problem)
+    ws = new_workspace(problem)
+    _predict(z, mdl, pb, ws, fill_matrices(problem, z, ws), True)
+    grad, hblk = np.empty(n), np.empty((k, 3, 3))
+    cost = _cost(z, mdl, pb, ws, grad, hblk, True)
+    hess = np.zeros((n, n))
+    for i in range(k):
+        L = np.zeros((3, n))
+        L[0, 2 * i], L[1, 2 * i + 1], L[2] = 1.0, 1.0, ws[6][i, 2]
+        hess += L.T @ hblk[i] @ L
+    hard, hard_jac = np.empty(N_HARD * k), np.empty((N_HARD * k, n))
+    _hard(z, mdl, pb, ws, hard, hard_jac, True)
+    m = max(problem.obstacles.shape[0], 1)
+    vals, rows = np.empty(k * m), np.empty((k * m, n))
+    step, obst, maxviol = np.empty(k * m, np.int64), np.empty(k * m, np.int64), np.empty(k)
+    cnt = _collision(pb, ws, m, np.inf, vals, rows, step, obst, maxviol, True)
+    return Evaluation(
+        cost=cost,
+        grad=grad,
+        hess=hess,
+        hard=hard,
+        hard_jac=hard_jac,
+        clearance_viol=maxviol,
+        collision=vals[:cnt],
+        collision_jac=rows[:cnt],
+        collision_step=step[:cnt],
+        states=ws[5].copy(),
+    )
+
+
+def objective(
+    problem: MpcProblem, z: FloatArray, tol_col_m: float = 0.0, tol_hard: float = 0.0
+) -> float:
+    """The penalised objective every solver is judged by (E16).
+
+    ``H(z) + rho_col sum_i max(0, max_j (r - d_ij) - tol_col_m)
+    + rho_hard max(0, hard - tol_hard)``: the cost (4.21) for a plan that meets every
+    constraint (within the tolerances, for comparisons at a solver's tolerances).
+    """
+    z = np.ascontiguousarray(z, dtype=float)
+    mdl, pb = kernel_arrays(problem)
+    ws = new_workspace(problem)
+    iso = fill_matrices(problem, z, ws)
+    hv, mv = np.empty(N_HARD * problem.k), np.empty(problem.k)
+    return float(_merit(z, mdl, pb, ws, iso, hv, mv, float(tol_col_m), float(tol_hard))[0])
+
+
+def violations(problem: MpcProblem, z: FloatArray) -> tuple[float, float]:
+    """Worst collision violation ``max (r - d)`` [m] and worst normalised hard violation.
+
+    Each is clipped below at 0: (0, 0) means the plan meets every constraint.
+    """
+    ev = evaluate(problem, z)
+    col = float(ev.clearance_viol.max()) if ev.clearance_viol.size else 0.0
+    return max(col, 0.0), max(float(ev.hard.max()), 0.0)
+
+
+def start_plans(problem: MpcProblem) -> tuple[FloatArray, FloatArray]:
+    """The free-space plan (:func:`free_space_guess`) and the brake (:func:`brake_plan`)."""
+    mdl, pb = kernel_arrays(problem)
+    zf, zb = np.empty(2 * problem.k), np.empty(2 * problem.k)
+    _starts(mdl, pb, zf, zb)
+    return zf, zb
+
+
+def free_space_guess(problem: MpcProblem) -> FloatArray:
+    """The free-space optimum of E14 per step, the first starting point (E19).
+
+    Per step, f_c points along the part of f_m_hat that f_c can take (the range of (3.24),
+    at the heading predicted with z = 0) with magnitude ``(lambda' eps / (2 q))^(1/3)``
+    (E14), lambda' the angle weight scaled by the best cos(nu), q the Q-weight along that
+    direction; where that breaks the force bound (4.13), the same for the torque alone;
+    else zero (also where f_m_hat is 0).
+    """
+    return start_plans(problem)[0]
+
+
+def brake_plan(problem: MpcProblem) -> FloatArray:
+    """The fallback plan: per step, the felt force that cancels the forecast force's share.
+
+    With ``f_c = -proj(f_m_hat)`` onto the range of (3.24) at the current heading,
+    ``P_uxx a f_m + P_uxc c_d = 0``: the model (4.4) predicts no commanded motion, the
+    robot brakes. Bounded, as the forecast is (E15).
+    """
+    return start_plans(problem)[1]
+
+
+def shift_plan(z: FloatArray, tail: FloatArray | None = None) -> FloatArray:
+    """The previous plan moved one step forward (warm start, E19).
+
+    The new last step repeats the old one, or is ``tail`` (2,) if given.
+    """
+    zz = np.asarray(z, dtype=float).reshape(-1, 2)
+    last = zz[-1:] if tail is None else np.asarray(tail, dtype=float).reshape(1, 2)
+    return np.ascontiguousarray(np.vstack([zz[1:], last]).reshape(-1))
+
+
+def nearest_point(problem: MpcProblem) -> FloatArray | None:
+    """The nearest obstacle point to the start position (2,) [m], None without obstacles."""
+    if problem.obstacles.shape[0] == 0:
+        return None
+    o, p = problem.obstacles[0], problem.x0[:2]  # sorted by distance (the culling)
+    if problem.kind == "points":
+        return np.array(o, dtype=float)
+    e = o[:2] - o[2:]
+    L2 = float(e @ e)
+    t = 0.0 if L2 <= 1e-18 else min(1.0, max(0.0, float((p - o[2:]) @ e) / L2))
+    return np.asarray(o[2:] + t * e, dtype=float)
+
+
+def first_command(problem: MpcProblem, z: FloatArray) -> FloatArray:
+    """The move applied now (4.25): ``c_d = R(theta_0) cd_map z_1`` (3,) [m/s, m/s, rad/s]."""
+    th, m = float(problem.x0[2]), problem.model.cd_map
+    z0, z1 = float(z[0]), float(z[1])
+    b0, b1 = m[0, 0] * z0 + m[0, 1] * z1, m[1, 0] * z0 + m[1, 1] * z1
+    c, s = math.cos(th), math.sin(th)
+    return np.array([c * b0 - s * b1, s * b0 + c * b1, m[2, 0] * z0 + m[2, 1] * z1])
+
+
+def commands(problem: MpcProblem, z: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """c_d of every step (k, 3) [m/s, m/s, rad/s] and the predicted poses (k, 3) of plan z."""
+    z = np.ascontiguousarray(z, dtype=float)
+    mdl, pb = kernel_arrays(problem)
+    ws = new_workspace(problem)
+    _predict(z, mdl, pb, ws, fill_matrices(problem, z, ws), False)
+    th = ws[0]
+    zz = z.reshape(-1, 2)
+    b = zz @ problem.model.cd_map.T  # (k, 3) robot frame
+    c, s = np.cos(th), np.sin(th)
+    cd = np.stack([c * b[:, 0] - s * b[:, 1], s * b[:, 0] + c * b[:, 1], b[:, 2]], axis=1)
+    return cd, ws[5][1:, :3].copy()

@@ -1,0 +1,130 @@
+"""Reference solver: scipy's SLSQP on the identical problem (the fmincon-like baseline).
+
+It solves (4.23)/(5.18) exactly as :mod:`.problem` defines it, over ``y = (z, s)``:
+
+    min  H(z) + rho_col sum_i s_i
+    s.t. d(p_i, o_j) - r + s_i >= 0   for every step i and every reachable obstacle j
+         -g(z) >= 0                   the normalised speed (4.11), turn (4.12), force (4.13) rows
+         s >= 0
+
+with the analytic gradients of :func:`.problem.evaluate`, and no pre-selection of obstacles.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import minimize
+
+from ..geometry import FloatArray
+from .base import Status
+from .problem import Evaluation, MpcProblem, evaluate, objective
+from .sqp import SolveResult
+
+__all__ = ["solve_slsqp"]
+
+
+class _Cache:
+    """One evaluation per distinct y (SLSQP asks for f, df, g, dg at the same point)."""
+
+    def __init__(self, problem: MpcProblem) -> None:
+        self.problem = problem
+        self.key: bytes | None = None
+        self.ev: Evaluation | None = None
+        self.calls = 0
+
+    def get(self, y: FloatArray) -> Evaluation:
+        key = np.asarray(y, dtype=float).tobytes()
+        if key != self.key or self.ev is None:
+            self.ev = evaluate(self.problem, y[: 2 * self.problem.k])
+            self.key = key
+            self.calls += 1
+        return self.ev
+
+
+def solve_slsqp(
+    problem: MpcProblem,
+    z0: FloatArray,
+    *,
+    max_iter: int = 200,
+    ftol: float = 1e-10,
+    feas_tol_m: float = 1e-4,
+    hard_tol: float = 1e-6,
+) -> SolveResult:
+    """Solve (4.23)/(5.18) with scipy SLSQP from the plan z0.
+
+    Parameters
+    ----------
+    problem : from :func:`.problem.build_problem`
+    z0 : (2k,) starting plan, or (c, 2k) candidates (the one of lowest objective is used);
+        the slacks start at the plan's violations
+    max_iter, ftol : SLSQP's iteration limit and objective tolerance
+    feas_tol_m, hard_tol : tolerances of the status, as for the production solver
+
+    Returns
+    -------
+    SolveResult, classified like :func:`.sqp.solve_sqp` (OK, SOFT or FAILED).
+    """
+    k = problem.k
+    n = 2 * k
+    rho = float(problem.prm[5])
+    cache = _Cache(problem)
+    cands = np.atleast_2d(np.asarray(z0, dtype=float))
+    cands = np.where(np.isfinite(cands), cands, 0.0)
+    z_start = cands[int(np.argmin([objective(problem, c) for c in cands]))]
+    y0 = np.concatenate([z_start, np.maximum(evaluate(problem, z_start).clearance_viol, 0.0)])
+
+    def fun(y: FloatArray) -> tuple[float, FloatArray]:
+        ev = cache.get(y)
+        grad = np.concatenate([ev.grad, np.full(k, rho)])
+        return ev.cost + rho * float(y[n:].sum()), grad
+
+    def cons(y: FloatArray) -> FloatArray:
+        ev = cache.get(y)
+        return np.concatenate([-ev.collision + y[n + ev.collision_step], -ev.hard])
+
+    def cons_jac(y: FloatArray) -> FloatArray:
+        ev = cache.get(y)
+        J = np.zeros((ev.collision.size + ev.hard.size, n + k))
+        rows = np.arange(ev.collision.size)
+        J[rows, :n] = -ev.collision_jac
+        J[rows, n + ev.collision_step] = 1.0
+        J[ev.collision.size :, :n] = -ev.hard_jac
+        return J
+
+    res = minimize(
+        fun,
+        y0,
+        jac=True,
+        method="SLSQP",
+        bounds=[(None, None)] * n + [(0.0, None)] * k,
+        constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+        options={"maxiter": max_iter, "ftol": ftol},
+    )
+    z = np.asarray(res.x[:n], dtype=float)
+    if not np.all(np.isfinite(z)):
+        z = z_start
+    ev = evaluate(problem, z)
+    col = max(float(ev.clearance_viol.max()), 0.0)
+    hard = max(float(ev.hard.max()), 0.0)
+    phi = objective(problem, z)
+    if not math.isfinite(phi) or hard > hard_tol:
+        status = Status.FAILED
+    elif col > feas_tol_m:
+        status = Status.SOFT
+    else:
+        status = Status.OK
+    return SolveResult(
+        z=z,
+        status=status,
+        objective=phi,
+        cost=ev.cost,
+        collision_violation_m=col,
+        hard_violation=hard,
+        iterations=int(res.nit),
+        converged=bool(res.success),
+        qp_iterations=cache.calls,
+        n_rows=int(ev.collision.size + ev.hard.size),
+        states=ev.states,
+    )

@@ -1,0 +1,384 @@
+"""The production solver of (4.23)/(5.18): a compiled SQP with a dense dual active-set QP.
+
+Each iteration linearises the problem of :mod:`.problem` at the plan z and solves
+
+    min  1/2 dz^T H dz + grad^T dz + rho_col sum_i s_i + rho_hard sigma (+ mu/2 |s, sigma|^2)
+    s.t. r - d_ij - grad d_ij . dz <= s_i,  s_i >= 0       nearest obstacles of each step
+         h + grad h . dz <= sigma,  sigma >= 0             speed/turn/force rows (normalised)
+
+first without the slacks (2k variables: enough whenever the linearisation is feasible),
+then, only if that QP is infeasible, with them (3k + 1 variables). s is the problem's soft
+collision slack (E16); sigma is an elastic variable that keeps every QP feasible. The QP is
+solved by the Goldfarb-Idnani dual method (:mod:`._qp`). H is the exact Hessian of the cost
+(4.21) (per-step 3x3 blocks in z_f, z_tau, theta, E14) when it is positive definite; else,
+in the null space of the previous QP's active constraints, the same with its eigenvalues
+raised to a floor, and on their span the blockwise-clipped Hessian: where the angle term is
+indefinite against a direction that an active bound holds, the free directions keep their
+curvature. The step is globalised by an Armijo search on the l1 merit of
+:func:`.problem.objective` (with a dead zone below the status tolerances) and one
+second-order correction (against the Maratos effect). The merit uses *every* reachable
+obstacle, so pre-selecting the nearest obstacles per step for the QP never hides a
+violation: a plan is reported OK only when it meets all of them.
+
+The solve starts from the best, by the merit, of several candidate plans (E19) and stops
+after ``max_iter`` iterations at the latest: in the loop, the next solve continues from the
+shifted plan. The whole solve is one compiled call (numba); a non-isotropic model calls
+scipy per evaluation through numba's object mode.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._jit import jit
+from ..geometry import FloatArray
+from . import _collision as _collision_module
+from . import _kernels as _kernels_module
+from . import _qp as _qp_module
+from . import model as _model_module
+from ._collision import Arrays, IntArray, _collision, _collision_rows_at
+from ._kernels import N_HARD, _cost, _hard, _merit, _predict, fill_general, source_fingerprint
+from ._qp import _clip_block, _dot, _qp_hessian, _qp_two_phase
+from .base import Status
+from .problem import MpcProblem, kernel_arrays
+
+__all__ = ["SolveResult", "SqpSettings", "solve_sqp"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SqpSettings:
+    """Tuning of :func:`solve_sqp` (defaults chosen with the solver benchmark).
+
+    max_iter : SQP iterations (10: see the solver benchmark; warm starts refine next step)
+    n_select : obstacle constraints per step in each QP (the nearest ones)
+    select_margin_m : only obstacles within ``r + select_margin_m`` of a step enter the QP [m]
+    hess_floor : smallest eigenvalue of the QP Hessian (times the smallest step weight)
+    slack_reg : mu, the small quadratic weight on the slacks (strict convexity)
+    pred_tol : stop when the predicted merit decrease is below ``pred_tol (1 + |merit|)``
+    step_tol : stop when the accepted step is below this [N]
+    armijo, max_backtrack : sufficient-decrease fraction and halvings of the line search
+    feas_tol_m : collision violation tolerated in an OK plan [m]
+    hard_tol : normalised speed/force violation tolerated in an OK plan
+    """
+
+    max_iter: int = 10
+    n_select: int = 4
+    select_margin_m: float = 0.3
+    hess_floor: float = 1e-2
+    slack_reg: float = 1.0
+    pred_tol: float = 1e-5
+    step_tol: float = 1e-6
+    armijo: float = 1e-4
+    max_backtrack: int = 12
+    feas_tol_m: float = 1e-4
+    hard_tol: float = 1e-6
+
+    def as_array(self, n_select: int) -> FloatArray:
+        return np.array([
+            self.max_iter, n_select, self.select_margin_m, self.hess_floor, self.slack_reg,
+            self.pred_tol, self.step_tol, self.armijo, self.max_backtrack,
+            0.5 * self.feas_tol_m, 0.5 * self.hard_tol,
+        ], dtype=float)  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True)
+class SolveResult:
+    """Outcome of one solve.
+
+    z : (2k,) the plan; status : Status.OK, SOFT (collision slack used) or FAILED
+    objective : the penalised objective of :func:`.problem.objective`; cost : H(z) (4.21)
+    collision_violation_m : max over steps and obstacles of ``r - d`` (clipped at 0) [m]
+    hard_violation : worst normalised speed/force violation (clipped at 0)
+    iterations, qp_iterations : SQP and total QP iterations; converged : stopping test met
+    n_rows : constraint rows of the last QP
+    states : (k + 1, 6) the prediction (4.7) of the plan, states[0] the current state
+    """
+
+    z: FloatArray
+    status: int
+    objective: float
+    cost: float
+    collision_violation_m: float
+    hard_violation: float
+    iterations: int
+    converged: bool
+    qp_iterations: int = 0
+    n_rows: int = 0
+    states: FloatArray = field(default_factory=lambda: np.zeros((0, 6)))
+
+
+AssembleFn = Callable[..., tuple[int, float, float]]
+SqpFn = Callable[..., tuple[int, bool, int, int, float, float, float, float]]
+
+
+def _make_assemble(fingerprint: str) -> AssembleFn:
+    def assemble(
+        z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays, iso: bool, cfg: FloatArray,
+        Y: FloatArray, n_act: int, qp: Arrays, rb: Arrays, ri: tuple[IntArray, IntArray],
+        maxviol: FloatArray,
+    ) -> tuple[int, float, float]:  # fmt: skip
+        """Evaluate at z and assemble the QP; returns (collision rows, cost, merit).
+
+        qp = (H, g, C, b); rb = (hard values, hard rows, collision values, collision rows);
+        ri = (row step, row obstacle). Rows of C: collision, k + 1 slack bounds, hard.
+        """
+        if len(fingerprint) == 0:  # keeps the dependency fingerprint in the cache key
+            return 0, 0.0, 0.0
+        H, g, C, b = qp
+        hv, hr, cv, cr = rb
+        prm, w, k = pb[6], pb[2], pb[1].shape[0]
+        n, N = 2 * k, 3 * k + 1
+        yes = n > 0  # a run-time flag (see problem._LITERALS)
+        _predict(z, mdl, pb, ws, iso, yes)
+        grad, hblk = np.empty(n), np.empty((k, 3, 3))
+        cost = _cost(z, mdl, pb, ws, grad, hblk, yes)
+        _hard(z, mdl, pb, ws, hv, hr, yes)
+        nc = _collision(pb, ws, int(cfg[1]), cfg[2], cv, cr, ri[0], ri[1], maxviol, yes)
+        soft, worst, wmin = 0.0, 0.0, np.inf
+        for i in range(k):
+            soft += max(0.0, maxviol[i] - cfg[9])
+            wmin = min(wmin, w[i])
+        for r in range(hv.shape[0]):
+            worst = max(worst, hv[r] - cfg[10])
+        jac = ws[6]
+        He, Hc, hc = np.zeros((n, n)), np.zeros((n, n)), np.empty((3, 3))
+        for i in range(k):  # sum_i L_i^T hblk_i L_i, L_i = [e_zf; e_ztau; dtheta], exact (He)
+            for a in range(3):  # and with each block clipped (Hc)
+                for c in range(3):
+                    hc[a, c] = hblk[i, a, c]
+            _clip_block(hc, i - i, 3, cfg[3] * w[i])
+            for S, hb in ((He, hblk[i]), (Hc, hc)):
+                f, t = 2 * i, 2 * i + 1
+                S[f, f] += hb[0, 0]
+                S[f, t] += hb[0, 1]
+                S[t, f] += hb[1, 0]
+                S[t, t] += hb[1, 1]
+                for e in range(n):
+                    d = jac[i, 2, e]
+                    S[f, e] += hb[0, 2] * d
+                    S[e, f] += hb[2, 0] * d
+                    S[t, e] += hb[1, 2] * d
+                    S[e, t] += hb[2, 1] * d
+                    for p in range(n):
+                        S[p, e] += hb[2, 2] * jac[i, 2, p] * d
+        Hz = np.empty((n, n))
+        _qp_hessian(He, Hc, Y, n_act, cfg[3] * wmin, Hz)
+        for p in range(N):
+            g[p] = grad[p] if p < n else (prm[5] if p < N - 1 else prm[6])
+            for e in range(N):
+                H[p, e] = Hz[p, e] if (p < n and e < n) else (cfg[4] if p == e else 0.0)
+        for r in range(nc + k + 1 + hv.shape[0]):
+            for p in range(N):
+                C[r, p] = 0.0
+        for r in range(nc):  # r - d + grad(r - d) dz - s_i <= 0
+            for p in range(n):
+                C[r, p] = cr[r, p]
+            C[r, n + ri[0][r]], b[r] = -1.0, -cv[r]
+        for j in range(k + 1):  # s >= 0, sigma >= 0
+            C[nc + j, n + j], b[nc + j] = -1.0, 0.0
+        for r in range(hv.shape[0]):  # h + grad h dz - sigma <= 0
+            for p in range(n):
+                C[nc + k + 1 + r, p] = hr[r, p]
+            C[nc + k + 1 + r, N - 1], b[nc + k + 1 + r] = -1.0, -hv[r]
+        return nc, cost, cost + prm[5] * soft + prm[6] * worst
+
+    return jit(assemble)
+
+
+def _make_sqp(fingerprint: str) -> SqpFn:
+    def sqp(
+        Z0: FloatArray, mdl: Arrays, pb: Arrays, iso: bool, cfg: FloatArray, z: FloatArray,
+        hist: FloatArray, states: FloatArray,
+    ) -> tuple[int, bool, int, int, float, float, float, float]:  # fmt: skip
+        """The SQP loop from the best (by the merit) of the starting plans Z0 (c, 2k).
+
+        z receives the plan, states (k + 1, 6) its prediction, hist (max_iter, 5) the
+        iterations' (merit, predicted decrease, step length, QP iterations, active rows).
+        Returns (iterations, converged, QP iterations, rows, merit, cost, collision
+        violation, hard violation).
+        """
+        if len(fingerprint) == 0:  # keeps the dependency fingerprint in the cache key
+            return 0, False, 0, 0, 0.0, 0.0, 0.0, 0.0
+        prm, k = pb[6], pb[1].shape[0]
+        n, N, nh = 2 * k, 3 * k + 1, N_HARD * k
+        n_sel, armijo, tc, th = int(cfg[1]), cfg[7], cfg[9], cfg[10]
+        m_max = k * n_sel + k + 1 + nh
+        ws = (np.empty(k), np.empty((k, 6, 6)), np.empty((k, 6, 6)), np.empty((k, 6, 6)),
+              np.empty((k, 6, 6)), np.empty((k + 1, 6)), np.empty((k + 1, 6, n)))  # fmt: skip
+        H, g, C, b = np.empty((N, N)), np.empty(N), np.empty((m_max, N)), np.empty(m_max)
+        hv, hr, cv, cr = (
+            np.empty(nh),
+            np.empty((nh, n)),
+            np.empty(k * n_sel),
+            np.empty((k * n_sel, n)),
+        )
+        ri = (np.empty(k * n_sel, np.int64), np.empty(k * n_sel, np.int64))
+        rows = np.empty(m_max, np.int64)
+        x, xs, u, bs, Y = (
+            np.empty(N),
+            np.empty(N),
+            np.empty(m_max),
+            np.empty(m_max),
+            np.empty((m_max, n)),
+        )
+        hv_t, cv_t, maxviol, zt = np.empty(nh), np.empty(k * n_sel), np.empty(k), np.empty(n)
+        best = np.inf
+        for c in range(Z0.shape[0]):  # the start of lowest merit
+            for p in range(n):
+                zt[p] = Z0[c, p] if math.isfinite(Z0[c, p]) else 0.0
+            if not iso:
+                fill_general(zt, mdl, pb, ws)
+            phi0 = _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0]
+            if phi0 < best or c == 0:
+                best = phi0
+                for p in range(n):
+                    z[p] = zt[p]
+        n_act, conv, qp_total, it, nc = 0, False, 0, 0, 0
+        while it < int(cfg[0]):
+            it += 1
+            if not iso:
+                fill_general(z, mdl, pb, ws)
+            nc, cost, merit = _assemble(z, mdl, pb, ws, iso, cfg, Y, n_act, (H, g, C, b),
+                                        (hv, hr, cv, cr), ri, maxviol)  # fmt: skip
+            m = nc + k + 1 + nh
+            status, qi = _qp_two_phase(H, g, C, b, nc, k, m, x, u, rows)
+            qp_total += qi
+            finite = True
+            for p in range(N):
+                finite = finite and math.isfinite(x[p])
+            if status != 0 or not finite:
+                break
+            umax, n_act = 1.0, 0
+            for j in range(m):
+                umax = max(umax, u[j])
+            for j in range(m):  # normals of the active rows (not the slack bounds)
+                if (j < nc or j >= nc + k + 1) and u[j] > 1e-9 * umax:
+                    for p in range(n):
+                        Y[n_act, p] = C[j, p]
+                    n_act += 1
+            model = cost + prm[6] * max(0.0, x[N - 1] - th)  # the merit's dead zone too
+            for p in range(n):
+                model += g[p] * x[p] + 0.5 * x[p] * _dot(H[p], x, n)
+            for i in range(k):
+                model += prm[5] * max(0.0, x[n + i] - tc)
+            pred = merit - model
+            hist[it - 1, 0], hist[it - 1, 1], hist[it - 1, 3] = merit, pred, qi
+            hist[it - 1, 4] = n_act
+            if pred <= cfg[5] * (1.0 + abs(merit)):
+                conv = True
+                break
+            for p in range(n):
+                zt[p] = z[p] + x[p]
+            alpha = 1.0
+            if not iso:
+                fill_general(zt, mdl, pb, ws)
+            ok = _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0] <= merit - armijo * pred
+            if not ok:  # second-order correction: rows shifted by their residual at z + dz
+                _collision_rows_at(pb, ws, nc, ri[0], ri[1], cv_t)
+                for r in range(m):
+                    bs[r] = b[r]
+                for r in range(nc):
+                    bs[r] = _dot(C[r], x, n) - cv_t[r]
+                for r in range(nh):
+                    bs[nc + k + 1 + r] = _dot(hr[r], x, n) - hv_t[r]
+                if _qp_two_phase(H, g, C, bs, nc, k, m, xs, u, rows)[0] == 0:
+                    for p in range(n):
+                        zt[p] = z[p] + xs[p]
+                    if not iso:
+                        fill_general(zt, mdl, pb, ws)
+                    ok = (
+                        _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0]
+                        <= merit - armijo * pred
+                    )
+            bt = 0
+            while not ok and bt < int(cfg[8]):
+                bt += 1
+                alpha *= 0.5
+                for p in range(n):
+                    zt[p] = z[p] + alpha * x[p]
+                if not iso:
+                    fill_general(zt, mdl, pb, ws)
+                ok = (
+                    _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0]
+                    <= merit - armijo * alpha * pred
+                )
+            hist[it - 1, 2] = alpha if ok else 0.0
+            if not ok:
+                break
+            step = 0.0
+            for p in range(n):
+                step = max(step, abs(zt[p] - z[p]))
+                z[p] = zt[p]
+            if step <= cfg[6]:
+                conv = True
+                break
+        if not iso:
+            fill_general(z, mdl, pb, ws)
+        phi, cost = _merit(z, mdl, pb, ws, iso, hv_t, maxviol, 0.0, 0.0)
+        for i in range(k + 1):
+            for p in range(6):
+                states[i, p] = ws[5][i, p]
+        col, hard = 0.0, 0.0
+        for i in range(k):
+            col = max(col, maxviol[i])
+        for r in range(nh):
+            hard = max(hard, hv_t[r])
+        return it, conv, qp_total, nc + k + 1 + nh, phi, cost, col, hard
+
+    return jit(sqp)
+
+
+_FINGERPRINT = source_fingerprint(_model_module, _collision_module, _kernels_module, _qp_module)
+_assemble = _make_assemble(_FINGERPRINT)
+_sqp = _make_sqp(_FINGERPRINT)
+History = list[tuple[float, float, float, int, int]]
+
+
+def solve_sqp(
+    problem: MpcProblem, z0: FloatArray, settings: SqpSettings | None = None,
+    history: History | None = None,
+) -> SolveResult:  # fmt: skip
+    """Solve (4.23)/(5.18) from the starting plan z0 (the shifted previous plan, E19).
+
+    Parameters
+    ----------
+    problem : from :func:`.problem.build_problem`
+    z0 : (2k,) starting plan, or (c, 2k) candidates: the one of lowest merit is used; not
+        all zero when f_m_hat is not (E19)
+    settings : tuning (default :class:`SqpSettings`)
+    history : if given, receives per iteration (merit, predicted decrease, step length,
+        QP iterations, active rows)
+
+    Returns
+    -------
+    SolveResult with a finite plan. Status OK: every constraint (every reachable obstacle)
+    holds within the tolerances; SOFT: only collision slack remains (an infeasible
+    problem, E16); FAILED: a speed/force constraint is broken or the plan is not finite.
+    """
+    st = settings or SqpSettings()
+    mdl, pb = kernel_arrays(problem)
+    n_sel = max(1, min(st.n_select, problem.obstacles.shape[0]))
+    z, states = np.empty(2 * problem.k), np.empty((problem.k + 1, 6))
+    hist = np.zeros((max(st.max_iter, 1), 5))
+    Z0 = np.ascontiguousarray(np.atleast_2d(np.asarray(z0, dtype=float)))
+    out = _sqp(Z0, mdl, pb, problem.model.isotropic, st.as_array(n_sel), z, hist, states)
+    it, conv, qp_total, rows, phi, cost, col, hard = out
+    if history is not None:
+        history.extend((h[0], h[1], h[2], int(h[3]), int(h[4])) for h in hist[:it])
+    col, hard = max(col, 0.0), max(hard, 0.0)
+    if not (np.all(np.isfinite(z)) and math.isfinite(phi)) or hard > st.hard_tol:
+        status = Status.FAILED
+        z = np.where(np.isfinite(z), z, 0.0)
+    elif col > st.feas_tol_m:
+        status = Status.SOFT
+    else:
+        status = Status.OK
+    return SolveResult(
+        z=z, status=status, objective=float(phi), cost=float(cost), collision_violation_m=col,
+        hard_violation=hard, iterations=int(it), converged=bool(conv), qp_iterations=int(qp_total),
+        n_rows=int(rows), states=states,
+    )  # fmt: skip
