@@ -213,6 +213,13 @@ def _markdown(results: list[dict[str, Any]], quick: bool, seed: int, out: Path) 
         "",
         "Event detection: " + "; ".join(f"**{k}**: {v}" for k, v in EVENT_KINDS.items()) + ".",
         "",
+        "Reading the event tables: the thesis does not publish the geometry of its experiments "
+        "nor its operator's speed, so event times depend on the worlds designed here "
+        "(`mpcteleop scenarios`) and on the simulated operator. With the weights of Table 6.1 "
+        "(Q[2,2] = 0.1, a[2,2] = 10) a corrective turn is much cheaper than braking (E20), so "
+        "the MPC mostly steers (negative torques) and pushes back only where no turn clears "
+        "the obstacle in time, as at the corner.",
+        "",
     ]
     for r in results:
         exp: Experiment = r["experiment"]

@@ -75,15 +75,16 @@ def _wall() -> Scenario:
 
 
 def _corridor() -> Scenario:
-    # A 1.4 m wide corridor; a box narrows it on the left; the path hugs the left wall.
+    # A 1.4 m wide corridor; a box narrows it on the left. The operator swerves right around
+    # the box too late and too tight: the path passes 0.15 m from it, inside the footprint.
     walls = [[0.0, -0.7, 9.0, -0.7], [0.0, 0.7, 9.0, 0.7], *_box(4.2, 0.1, 4.8, 0.7)]
-    path = [[0.5, 0.0], [2.0, 0.3], [8.5, 0.3]]
+    path = [[0.5, 0.0], [2.0, 0.3], [3.7, 0.3], [4.15, -0.05], [4.9, -0.05], [5.4, 0.0], [8.5, 0.0]]
     world = _world(
         "corridor",
         walls,
         (0.5, 0.0, 0.0),
         path,
-        "Narrow corridor with a box on the left; the path runs into the box.",
+        "Narrow corridor with a box on the left; the path swerves round it too tight.",
     )
     return Scenario("corridor", world, 20.0, "mpc-points", world.description)
 
