@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import sys
 
-from mpcteleop.solver_cli import main
+from mpcteleop.cli import main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(["bench", "solver", *sys.argv[1:]]))

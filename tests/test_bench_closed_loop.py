@@ -132,7 +132,7 @@ def test_dask_local_cluster_equals_the_process_pool(tmp_path: Path) -> None:
 
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "mpcteleop.bench_cli", "closed-loop", *args],
+        [sys.executable, "-m", "mpcteleop.cli", "bench", "closed-loop", *args],
         capture_output=True,
         text=True,
         timeout=300,

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mpcteleop.lines_cli import add_lines_parser, main, run_lines
+from mpcteleop.cli import main as cli_main
+from mpcteleop.lines_cli import add_lines_parser, run_lines
 
 ROOM = np.array([[0, 0, 4, 0], [4, 0, 4, 3], [4, 3, 0, 3], [0, 3, 0, 0]], dtype=float)
 
@@ -31,7 +32,7 @@ def _sweeps(rng: np.random.Generator) -> np.ndarray:
 
 
 def _run(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "mpcteleop.lines_cli", *args], cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "mpcteleop.cli", "lines", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
 
 
@@ -83,11 +84,14 @@ def test_carmen_log_in_process(tmp_path: Path) -> None:
     f = tmp_path / "wall.log"
     f.write_text("\n".join(lines) + "\n")
     for extra in ([], ["--sonar-like"]):
-        assert main([str(f), "--out", str(tmp_path / "c"), "--no-plot", *extra]) == 0
+        assert cli_main(["lines", str(f), "--out", str(tmp_path / "c"), "--no-plot", *extra]) == 0
         segs = json.loads((tmp_path / "c" / "segments.json").read_text())
         assert segs
         assert all(math.isclose(s["y1"], 1.0, abs_tol=0.01) for s in segs)
-    assert main([str(f), "--out", str(tmp_path / "c"), "--max-scans", "3", "--no-plot"]) == 0
+    assert (
+        cli_main(["lines", str(f), "--out", str(tmp_path / "c"), "--max-scans", "3", "--no-plot"])
+        == 0
+    )
     assert json.loads((tmp_path / "c" / "metrics.json").read_text())["frames"] == 3
 
 

@@ -1,7 +1,7 @@
 """``mpcteleop bench closed-loop``: the closed-loop benchmark sweep from the command line.
 
 The main CLI wires :func:`add_bench_closed_loop_parser` under its ``bench`` command; this
-module also runs alone: ``python -m mpcteleop.bench_cli closed-loop --runs 4``.
+module is wired into ``mpcteleop bench closed-loop`` by :mod:`mpcteleop.cli`.
 
 Exit codes: 0 success, 2 bad input, 1 when some runs failed (they are in results.jsonl with
 an ``error`` field and run again on the next resume).
@@ -12,13 +12,12 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .errors import ConfigError, MpcteleopError
+from .errors import ConfigError
 
-__all__ = ["add_bench_closed_loop_parser", "default_maps", "main", "run_bench_closed_loop"]
+__all__ = ["add_bench_closed_loop_parser", "default_maps", "run_bench_closed_loop"]
 
 DEFAULT_METHODS = "none,force-field,stop-zones,cbf"
 
@@ -143,25 +142,3 @@ def run_bench_closed_loop(args: argparse.Namespace) -> int:
         f"wrote {args.out}/results.jsonl, summary.json, summary.md, summary.png"
     )
     return 1 if result.failed else 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``python -m mpcteleop.bench_cli`` (``mpcteleop bench`` without the
-    main CLI)."""
-    parser = argparse.ArgumentParser(prog="mpcteleop bench", description="Benchmarks.")
-    sub = parser.add_subparsers(dest="bench_command", required=True)
-    add_bench_closed_loop_parser(sub)
-    args = parser.parse_args(argv)
-    try:
-        code: int = args.func(args)
-    except MpcteleopError as exc:
-        print(f"mpcteleop: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("mpcteleop: interrupted; run the same command again to resume", file=sys.stderr)
-        return 130
-    return code
-
-
-if __name__ == "__main__":
-    sys.exit(main())

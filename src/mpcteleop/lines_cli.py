@@ -23,7 +23,6 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +32,7 @@ from .errors import FormatError
 from .geometry import FloatArray
 from .params import MapperParams
 
-__all__ = ["add_lines_parser", "main", "run_lines"]
+__all__ = ["add_lines_parser", "run_lines"]
 
 _CONSISTENCY_FRAMES = 200  # frames sampled for the online consistency
 
@@ -200,14 +199,3 @@ def run_lines(args: argparse.Namespace) -> int:
     for key, value in metrics.items():
         print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
     return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``python -m mpcteleop.lines_cli``."""
-    parser = argparse.ArgumentParser(prog="mpcteleop lines", description=__doc__)
-    _add_arguments(parser)
-    return run_lines(parser.parse_args(argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -12,13 +12,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Literal
 
 from .params import SystemParams
 
-__all__ = ["add_bench_solver_parser", "main", "run_bench_solver", "solver_table"]
+__all__ = ["add_bench_solver_parser", "run_bench_solver", "solver_table"]
 
 _RECORD = {
     "rec-segments": ("mpc-lines", ("corner", "arena")),
@@ -97,15 +96,3 @@ def run_bench_solver(args: argparse.Namespace) -> int:
         args.json.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
         print(f"wrote {args.json}")
     return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="mpcteleop bench")
-    add_bench_solver_parser(parser.add_subparsers(dest="bench_command", required=True))
-    args = parser.parse_args(["solver", *(argv if argv is not None else sys.argv[1:])])
-    code: int = args.func(args)
-    return code
-
-
-if __name__ == "__main__":
-    sys.exit(main())
