@@ -17,6 +17,7 @@ from ._jit import jit
 __all__ = [
     "FloatArray",
     "point_segment_distance",
+    "point_segment_distance2_xy",
     "point_segment_distance_thesis",
     "ray_cast",
     "segment_parameter",
@@ -182,14 +183,16 @@ def segments_near(segments: FloatArray, centre: FloatArray, reach: float) -> Flo
 
 
 @jit
-def _point_segment_distance_xy(px: float, py: float, seg: FloatArray) -> float:
-    """Exact point-segment distance for one point and one segment (5.13), E10 [m]."""
+def point_segment_distance2_xy(px: float, py: float, seg: FloatArray) -> float:
+    """Squared exact distance from one point to one segment, (5.13) with E10's r clamped
+    to [0, 1] [m^2]; the compiled scalar form of :func:`point_segment_distance`."""
     ex, ey = seg[0] - seg[2], seg[1] - seg[3]
     length2 = ex * ex + ey * ey
     r = 0.0
     if length2 > _DEGENERATE_M2:
         r = min(1.0, max(0.0, ((px - seg[2]) * ex + (py - seg[3]) * ey) / length2))
-    return math.hypot(px - (seg[2] + r * ex), py - (seg[3] + r * ey))
+    cx, cy = px - (seg[2] + r * ex), py - (seg[3] + r * ey)
+    return float(cx * cx + cy * cy)
 
 
 @jit
@@ -255,11 +258,11 @@ def swept_circle_fraction(
     best = 1.0
     for j in range(segments.shape[0]):
         seg = segments[j]
-        d0 = _point_segment_distance_xy(cx, cy, seg)
+        d0 = math.sqrt(point_segment_distance2_xy(cx, cy, seg))
         if d0 > reach:
             continue
         if d0 <= radius + 1e-12:
-            if _point_segment_distance_xy(cx + dx, cy + dy, seg) < d0:
+            if math.sqrt(point_segment_distance2_xy(cx + dx, cy + dy, seg)) < d0:
                 return 0.0
             continue
         best = min(best, _first_touch(cx, cy, dx, dy, radius, seg))

@@ -18,9 +18,10 @@ from ._jit import jit
 from .geometry import FloatArray, swept_circle_fraction
 from .params import RobotParams
 
-__all__ = ["Robot", "RobotState", "arc_step", "drive_tick", "robot_velocity"]
+__all__ = ["Robot", "RobotState", "arc_step", "drive_tick"]
 
 
+@jit
 def arc_step(pose: FloatArray, v: float, omega: float, dt_s: float) -> FloatArray:
     """Exact pose increment of the unicycle over ``dt_s`` at constant (v, omega), (3.1), (3.26).
 
@@ -33,13 +34,8 @@ def arc_step(pose: FloatArray, v: float, omega: float, dt_s: float) -> FloatArra
     """
     half = 0.5 * omega * dt_s
     chord = v * dt_s * (math.sin(half) / half if abs(half) > 1e-12 else 1.0)
-    heading = float(pose[2]) + half
+    heading = pose[2] + half
     return np.array([chord * math.cos(heading), chord * math.sin(heading), omega * dt_s])
-
-
-def robot_velocity(theta: float, v: float, omega: float) -> FloatArray:
-    """Task-space velocity ``J_s(theta) (v, omega)`` of (3.26): (3,)."""
-    return np.array([v * math.cos(theta), v * math.sin(theta), omega])
 
 
 @dataclass(slots=True)
@@ -84,17 +80,14 @@ def drive_tick(
     dv, dw = limits[2] * dt, limits[3] * dt
     v = v + min(dv, max(-dv, v_cmd - v))
     omega = omega + min(dw, max(-dw, w_cmd - omega))
-    half = 0.5 * omega * dt
-    chord = v * dt * (math.sin(half) / half if abs(half) > 1e-12 else 1.0)
-    heading = pose[2] + half
-    step = np.array([chord * math.cos(heading), chord * math.sin(heading)])
-    fraction = swept_circle_fraction(pose[:2], step, radius, walls)
+    step = arc_step(pose, v, omega, dt)
+    fraction = swept_circle_fraction(pose[:2], step[:2], radius, walls)
     contact = fraction < 1.0
     if contact:
         v = 0.0
     out[0] = pose[0] + fraction * step[0]
     out[1] = pose[1] + fraction * step[1]
-    out[2] = pose[2] + omega * dt
+    out[2] = pose[2] + step[2]
     out[3] = v * math.cos(out[2])
     out[4] = v * math.sin(out[2])
     out[5] = omega

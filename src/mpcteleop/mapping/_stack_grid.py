@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .._jit import jit as _jit
+from ..geometry import point_segment_distance2_xy as seg_dist2
 
 __all__ = [
     "C_CLOCK",
@@ -56,21 +57,6 @@ def slot(keys: Any, key: int) -> int:
     while keys[h] != key and keys[h] != EMPTY:
         h = (h + 1) & mask
     return int(h)
-
-
-@_jit
-def seg_dist2(px: float, py: float, s: Any) -> float:
-    """Squared exact point-segment distance, (5.13) with r of E10 clamped to [0, 1]."""
-    ex = s[0] - s[2]
-    ey = s[1] - s[3]
-    l2 = ex * ex + ey * ey
-    dx = px - s[2]
-    dy = py - s[3]
-    r = (dx * ex + dy * ey) / l2 if l2 > 1e-18 else 0.0
-    r = min(max(r, 0.0), 1.0)
-    cx = dx - r * ex
-    cy = dy - r * ey
-    return float(cx * cx + cy * cy)
 
 
 @_jit

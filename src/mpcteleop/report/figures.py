@@ -72,19 +72,39 @@ def trajectory_figure(assisted: Trace, unassisted: Trace | None, path: Path, tit
     return _save(fig, path)
 
 
-def forces_figure(trace: Trace, path: Path, title: str, events: Sequence[float] = ()) -> Path:
-    t = trace["t"]
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+def _per_axis(
+    path: Path,
+    title: str,
+    t: np.ndarray,
+    solid: tuple[np.ndarray, str],
+    dashed: tuple[np.ndarray, str],
+    ylabels: Sequence[str],
+    events: Sequence[float] = (),
+) -> Path:
+    """One panel per column of two signals over time: ``solid`` and ``dashed`` (values, label)."""
+    fig, axes = plt.subplots(len(ylabels), 1, figsize=(9, 2.4 * len(ylabels) - 0.2), sharex=True)
     for i, ax in enumerate(axes):
-        ax.plot(t, trace["f_m"][:, i], color="tab:blue", lw=1.0, label="f_m (operator)")
-        ax.plot(t, trace["f_c"][:, i], color="tab:orange", lw=1.0, ls="--", label="f_c (virtual)")
-        ax.set_ylabel(AXES[i])
+        ax.plot(t, solid[0][:, i], color="tab:blue", lw=1.2, label=solid[1])
+        ax.plot(t, dashed[0][:, i], color="tab:orange", lw=1.0, ls="--", label=dashed[1])
+        ax.set_ylabel(ylabels[i])
         ax.grid(alpha=0.3)
         mark_events(ax, events)
-    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].legend(loc="best", fontsize=8)
     axes[0].set_title(title)
     axes[-1].set_xlabel("t [s]")
     return _save(fig, path)
+
+
+def forces_figure(trace: Trace, path: Path, title: str, events: Sequence[float] = ()) -> Path:
+    return _per_axis(
+        path,
+        title,
+        trace["t"],
+        (trace["f_m"], "f_m (operator)"),
+        (trace["f_c"], "f_c (virtual)"),
+        AXES,
+        events,
+    )
 
 
 def cos_nu_figure(trace: Trace, path: Path, title: str, events: Sequence[float] = ()) -> Path:
@@ -112,27 +132,16 @@ def cos_nu_figure(trace: Trace, path: Path, title: str, events: Sequence[float] 
 
 
 def tracking_figure(trace: Trace, path: Path, title: str, events: Sequence[float] = ()) -> Path:
-    t = trace["t"]
     kp = np.asarray(trace.manifest["params"]["teleop"]["scaling"])
-    labels = ("x [m]", "y [m]", "theta [rad]")
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    for i, ax in enumerate(axes):
-        ax.plot(t, trace["x_s"][:, i], color="tab:blue", lw=1.2, label="slave X_s")
-        ax.plot(
-            t,
-            kp[i] * trace["x_m"][:, i],
-            color="tab:orange",
-            lw=1.0,
-            ls="--",
-            label="master k_p X_m",
-        )
-        ax.set_ylabel(labels[i])
-        ax.grid(alpha=0.3)
-        mark_events(ax, events)
-    axes[0].legend(loc="best", fontsize=8)
-    axes[0].set_title(title)
-    axes[-1].set_xlabel("t [s]")
-    return _save(fig, path)
+    return _per_axis(
+        path,
+        title,
+        trace["t"],
+        (trace["x_s"], "slave X_s"),
+        (kp * trace["x_m"], "master k_p X_m"),
+        ("x [m]", "y [m]", "theta [rad]"),
+        events,
+    )
 
 
 def prediction_pairs(trace: Trace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -156,15 +165,11 @@ def prediction_pairs(trace: Trace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def prediction_figure(trace: Trace, path: Path, title: str) -> Path:
     t, predicted, actual = prediction_pairs(trace)
-    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
-    for i, (ax, label) in enumerate(zip(axes, ("x [m]", "y [m]"), strict=True)):
-        ax.plot(t, actual[:, i], color="tab:blue", lw=1.2, label="actual, shifted by 5 samples")
-        ax.plot(
-            t, predicted[:, i], color="tab:orange", lw=1.0, ls="--", label="predicted 5 steps ahead"
-        )
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8)
-    axes[0].set_title(title)
-    axes[-1].set_xlabel("t [s]")
-    return _save(fig, path)
+    return _per_axis(
+        path,
+        title,
+        t,
+        (actual, "actual, shifted by 5 samples"),
+        (predicted, "predicted 5 steps ahead"),
+        ("x [m]", "y [m]"),
+    )
