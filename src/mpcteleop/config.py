@@ -20,20 +20,38 @@ import yaml
 from .errors import ConfigError
 from .params import SystemParams
 
-__all__ = ["PRESETS", "load_params", "params_from_mapping", "params_to_dict", "preset"]
+__all__ = [
+    "DEFAULT_PRESET",
+    "PRESETS",
+    "load_params",
+    "params_from_mapping",
+    "params_to_dict",
+    "preset",
+]
 
 T = TypeVar("T")
 
 PRESETS: dict[str, str] = {
-    "thesis": "Tables 6.1 and 6.2 of the thesis, SI units (E6)",
+    "thesis": "Tables 6.1 and 6.2 of the thesis, SI units (E6): what `reproduce` runs",
+    "default": "the recommended configuration: the thesis with the departures of "
+    "mpcteleop.presets.default_params, each named and justified there",
 }
+DEFAULT_PRESET = "default"  # what every command uses unless told otherwise (reproduce: thesis)
 
 
 def preset(name: str) -> SystemParams:
-    """Return a named parameter preset (``thesis``: Tables 6.1 and 6.2 exactly)."""
-    if name != "thesis":
-        raise ConfigError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}")
-    return SystemParams()
+    """Return a named parameter preset (:data:`PRESETS`).
+
+    ``thesis`` is Tables 6.1 and 6.2 exactly; ``default`` is
+    :func:`mpcteleop.presets.default_params`.
+    """
+    from .presets import default_params
+
+    if name == "thesis":
+        return SystemParams()
+    if name == "default":
+        return default_params()
+    raise ConfigError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}")
 
 
 def _convert(value: Any, hint: Any, key: str) -> Any:
