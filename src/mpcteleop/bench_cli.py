@@ -47,7 +47,26 @@ def add_bench_closed_loop_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--runs", type=int, required=True, help="number of cases (each run per method)")
     p.add_argument(
-        "--methods", type=_csv, default=_csv(DEFAULT_METHODS), help=f"default {DEFAULT_METHODS}"
+        "--methods",
+        type=_csv,
+        default=_csv(DEFAULT_METHODS),
+        help=f"ASSIST or ASSIST@PRESET, comma-separated (default {DEFAULT_METHODS}); "
+        "ASSIST alone runs under --preset, e.g. mpc-lines@thesis,mpc-lines,cbf",
+    )
+    p.add_argument(
+        "--ablation",
+        type=_csv,
+        default=(),
+        metavar="ASSISTS",
+        help="also run these MPC methods (e.g. mpc-lines) under default~LEVER for every "
+        "lever of the default preset: the default without that one departure",
+    )
+    p.add_argument(
+        "--fault-share",
+        type=float,
+        default=0.0,
+        help="share of cases that carry one injected fault (sonar stop, dropouts, solver "
+        "failures, NaN or silent hand force); default 0",
     )
     p.add_argument("--workers", type=int, default=2, help="local processes (0: in-process)")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786): run there")
@@ -56,7 +75,13 @@ def add_bench_closed_loop_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--split", default="heldout", choices=("train", "heldout"), help="seed range of cases"
     )
     p.add_argument("--seed", type=int, default=0, help="first case seed within the split")
-    p.add_argument("--duration", type=float, default=30.0, help="simulated time per run [s]")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated time per run [s] (default: 15 s + path length / 0.2 m/s per case); "
+        "a run ends once the goal is reached",
+    )
     p.add_argument(
         "--kinds",
         type=_csv,
@@ -67,7 +92,9 @@ def add_bench_closed_loop_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--maps", nargs="*", help="MobileSim .map files or folders (default: the shared data)"
     )
     p.add_argument("--params", help="a TOML or YAML parameter file overriding the preset")
-    p.add_argument("--preset", default="thesis", help="parameter preset (default thesis)")
+    p.add_argument(
+        "--preset", default="default", help="preset of methods without @PRESET (default default)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run_bench_closed_loop)
     return p
@@ -91,20 +118,33 @@ def _maps(args: argparse.Namespace) -> tuple[str, ...]:
 def run_bench_closed_loop(args: argparse.Namespace) -> int:
     """Run the sweep ``args`` describes; print the summary table; return the exit code."""
     from .avoidance.registry import ASSISTS, make_assist
-    from .bench.closed_loop import SweepConfig, run_sweep
+    from .bench.closed_loop import SweepConfig, run_sweep, split_method
     from .bench.executors import make_executor
     from .bench.summary import summary_markdown, write_summary
     from .config import load_params, preset
+    from .params import SystemParams
+    from .presets import LEVERS
     from .sim.generator import KINDS
 
-    params = preset(args.preset)
-    if args.params:
-        params = load_params(args.params, params)
-    for m in args.methods:
-        if m not in ASSISTS:
-            raise ConfigError(f"unknown method {m!r}; known: {', '.join(ASSISTS)}")
+    def params_of(preset_name: str) -> SystemParams:
+        base = preset(preset_name)
+        return load_params(args.params, base) if args.params else base
+
+    params = params_of(args.preset)
+    methods = list(args.methods)
+    for name in dict.fromkeys(args.ablation):
+        if not name.startswith("mpc-"):
+            raise ConfigError(f"--ablation: {name!r} is not an MPC method (mpc-points, mpc-lines)")
+        methods += [f"{name}@default~{lever.name}" for lever in LEVERS]
+    method_params: dict[str, SystemParams] = {}
+    for m in methods:
+        name, preset_name = split_method(m)
+        if name not in ASSISTS:
+            raise ConfigError(f"--methods: unknown method {name!r}; known: {', '.join(ASSISTS)}")
+        if preset_name is not None:
+            method_params[m] = params_of(preset_name)
         try:
-            make_assist(m, params)
+            make_assist(name, method_params.get(m, params))
         except ImportError as exc:
             raise ConfigError(f"method {m!r} is not available here: {exc}") from None
     unknown = [k for k in args.kinds if k not in (*KINDS, "map")]
@@ -121,13 +161,15 @@ def run_bench_closed_loop(args: argparse.Namespace) -> int:
         raise ConfigError(f"--workers must be >= 0, got {args.workers}")
     config = SweepConfig(
         runs=args.runs,
-        methods=tuple(args.methods),
+        methods=tuple(methods),
         split=args.split,
         seed=args.seed,
         duration_s=args.duration,
         kinds=kinds,
         maps=maps,
         params=params,
+        method_params=method_params,
+        fault_share=args.fault_share,
     )
     try:
         executor = make_executor(args.workers, args.scheduler)

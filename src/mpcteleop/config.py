@@ -43,14 +43,15 @@ def preset(name: str) -> SystemParams:
     """Return a named parameter preset (:data:`PRESETS`).
 
     ``thesis`` is Tables 6.1 and 6.2 exactly; ``default`` is
-    :func:`mpcteleop.presets.default_params`.
+    :func:`mpcteleop.presets.default_params`; ``default~LEVER`` is the default without one
+    of its departures (:data:`mpcteleop.presets.LEVERS`), for ablations.
     """
-    from .presets import default_params
+    from .presets import variant
 
     if name == "thesis":
         return SystemParams()
-    if name == "default":
-        return default_params()
+    if name.startswith("default"):
+        return variant(name)
     raise ConfigError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}")
 
 
@@ -83,6 +84,10 @@ def _convert(value: Any, hint: Any, key: str) -> Any:
         return tuple(
             _convert(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True))
         )
+    if hint is type(None):
+        if value is not None:
+            raise ConfigError(f"{key}: expected nothing (null), got {value!r}")
+        return None
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{key}: expected a number, got {type(value).__name__} {value!r}")

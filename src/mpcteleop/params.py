@@ -16,16 +16,19 @@ from typing import Literal
 from .errors import ConfigError
 
 __all__ = [
+    "FaultParams",
     "MapperParams",
     "MasterParams",
     "MpcParams",
     "OperatorParams",
     "RobotParams",
     "SimParams",
+    "SolverParams",
     "SonarParams",
     "SystemParams",
     "TeleopParams",
     "Vec3",
+    "WatchdogParams",
 ]
 
 Vec3 = tuple[float, float, float]
@@ -225,6 +228,15 @@ class MpcParams:
     samples fitted by the linear extrapolation (4.7), E15; ``forecast`` 'hold' keeps the last
     sample instead. ``latency_s`` models the solver latency: the plan computed from data at t
     applies from t + latency.
+
+    Beyond the thesis (E16, E21; the ``thesis`` preset keeps the first choice of each):
+    ``unseen`` 'free' treats space no sonar looks at as empty; 'occupied' places virtual
+    obstacles on an arc ``radius_m + unseen_margin_m`` about the robot over the sector behind
+    the sonar ring's field of view (no data, no go), so a plan may back into it by at most
+    ``unseen_margin_m``. ``fallback`` after a failed solve: 'brake' cancels the operator's
+    predicted motion; 'plan' applies the solver's plan if it keeps every obstacle
+    constraint (it only misses a speed or force bound), else the previous plan shifted if
+    that one does, else the brake.
     """
 
     horizon_steps: int = 5
@@ -241,6 +253,9 @@ class MpcParams:
     forecast_window_s: float = 0.2
     distance: Literal["exact", "thesis"] = "exact"
     latency_s: float = 0.0
+    unseen: Literal["free", "occupied"] = "free"
+    unseen_margin_m: float = 0.05
+    fallback: Literal["brake", "plan"] = "brake"
 
     def __post_init__(self) -> None:
         if not (isinstance(self.horizon_steps, int) and self.horizon_steps >= 1):
@@ -267,6 +282,9 @@ class MpcParams:
         _non_negative("latency_s", self.latency_s)
         _choice("forecast", self.forecast, ("linear", "hold"))
         _choice("distance", self.distance, ("exact", "thesis"))
+        _choice("unseen", self.unseen, ("free", "occupied"))
+        _non_negative("unseen_margin_m", self.unseen_margin_m)
+        _choice("fallback", self.fallback, ("brake", "plan"))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -321,6 +339,115 @@ class SimParams:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class SolverParams:
+    """Tuning of the production SQP of :mod:`mpcteleop.avoidance.sqp` (no thesis values).
+
+    max_iter : SQP iterations per solve (warm starts refine at the next solve)
+    n_select : obstacle constraints per step in each QP (the nearest ones)
+    select_margin_m : only obstacles within ``r + select_margin_m`` of a step enter the QP [m]
+    hess_floor : smallest eigenvalue of the QP Hessian (times the smallest step weight)
+    slack_reg : mu, the small quadratic weight on the slacks (strict convexity)
+    pred_tol : stop when the predicted merit decrease is below ``pred_tol (1 + |merit|)``
+    step_tol : stop when the accepted step is below this [N]
+    armijo, max_backtrack : sufficient-decrease fraction and halvings of the line search
+    feas_tol_m : collision violation tolerated in an OK plan [m]
+    hard_tol : normalised speed/force violation tolerated in an OK plan (a share of the
+        threshold: 0.01 lets the force bound (4.13) be met to 1 %, E23)
+    """
+
+    max_iter: int = 10
+    n_select: int = 4
+    select_margin_m: float = 0.3
+    hess_floor: float = 1e-2
+    slack_reg: float = 1.0
+    pred_tol: float = 1e-5
+    step_tol: float = 1e-6
+    armijo: float = 1e-4
+    max_backtrack: int = 12
+    feas_tol_m: float = 1e-4
+    hard_tol: float = 1e-6
+
+    def __post_init__(self) -> None:
+        for name in ("max_iter", "n_select", "max_backtrack"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and 1 <= v <= 1000):
+                raise ConfigError(f"{name} must be an integer in [1, 1000], got {v!r}")
+        for name in ("select_margin_m", "hess_floor", "slack_reg", "pred_tol", "step_tol"):
+            _positive(name, getattr(self, name))
+        for name in ("feas_tol_m", "hard_tol"):
+            _positive(name, getattr(self, name))
+        if not (0.0 < self.armijo < 0.5):
+            raise ConfigError(f"armijo must be in (0, 0.5), got {self.armijo!r}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class WatchdogParams:
+    """The loop's guards against stale and implausible data (E16; no thesis values).
+
+    sonar_timeout_periods : with no fresh sonar sweep for this many sonar periods, an
+        assistance that needs sensing cannot vouch for the robot: it is brought to a stop
+        and held until sweeps arrive again (the trace records why)
+    operator_timeout_s : a hand-force stream silent this long is treated as a released
+        handle (zero force) [s]
+    hand_force_max : elementwise magnitude beyond which a hand-force sample is rejected as a
+        sensor fault (and counted) [N, N, N m]: well above any hand, within an F/T sensor
+    """
+
+    sonar_timeout_periods: int = 3
+    operator_timeout_s: float = 0.1
+    hand_force_max: Vec3 = (100.0, 100.0, 10.0)
+
+    def __post_init__(self) -> None:
+        v = self.sonar_timeout_periods
+        if not (isinstance(v, int) and v >= 1):
+            raise ConfigError(f"sonar_timeout_periods must be an integer >= 1, got {v!r}")
+        _positive("operator_timeout_s", self.operator_timeout_s)
+        _vec3("hand_force_max", self.hand_force_max)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FaultParams:
+    """Faults injected into the loop, to test the guards (all off by default).
+
+    sonar_stop_s : the sonar stream stops at this time [s] (None: never)
+    sonar_dropout_prob : per-echo loss on top of the sonar model's own
+    operator_nan_s : the hand force reads NaN for ``nan_duration_s`` from this time [s]
+    operator_silent_s : the hand-force stream stops arriving at this time [s]
+    solver_fail_prob : probability that an assistance step is reported failed
+    nan_duration_s : length of the NaN burst [s]
+    """
+
+    sonar_stop_s: float | None = None
+    sonar_dropout_prob: float = 0.0
+    operator_nan_s: float | None = None
+    operator_silent_s: float | None = None
+    solver_fail_prob: float = 0.0
+    nan_duration_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("sonar_stop_s", "operator_nan_s", "operator_silent_s"):
+            v = getattr(self, name)
+            if v is not None:
+                _non_negative(name, v)
+        for name in ("sonar_dropout_prob", "solver_fail_prob"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and 0.0 <= v <= 1.0):
+                raise ConfigError(f"{name} must be a probability in [0, 1], got {v!r}")
+        _positive("nan_duration_s", self.nan_duration_s)
+
+    @property
+    def active(self) -> bool:
+        """Whether any fault is set."""
+        return (
+            self.sonar_stop_s is not None
+            or self.operator_nan_s is not None
+            or self.operator_silent_s is not None
+            or self.sonar_dropout_prob > 0.0
+            or self.solver_fail_prob > 0.0
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class SystemParams:
     """All parameters of one run. The defaults are the ``thesis`` preset."""
 
@@ -332,3 +459,6 @@ class SystemParams:
     mpc: MpcParams = field(default_factory=MpcParams)
     operator: OperatorParams = field(default_factory=OperatorParams)
     sim: SimParams = field(default_factory=SimParams)
+    solver: SolverParams = field(default_factory=SolverParams)
+    watchdog: WatchdogParams = field(default_factory=WatchdogParams)
+    faults: FaultParams = field(default_factory=FaultParams)

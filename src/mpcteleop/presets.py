@@ -2,38 +2,132 @@
 
 ``thesis`` (``SystemParams()``) is Tables 6.1 and 6.2 exactly and is what ``reproduce``
 runs. ``default`` starts from it and departs where held-out sweeps showed the thesis design
-colliding or stalling (THESIS_NOTES E21-E24); each departure is named below with its reason,
-and nothing else differs.
+colliding or stalling (THESIS_NOTES E20-E23). Each departure is one *lever* below, with its
+reason; nothing else differs. ``default~NAME`` is the default with lever NAME left at the
+thesis value: the ablation of ``mpcteleop bench closed-loop --ablation``.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
+from .errors import ConfigError
 from .params import SystemParams
 
-__all__ = ["DEFAULT_MARGIN_M", "default_params"]
+__all__ = ["DEFAULT_MARGIN_M", "LEVERS", "Lever", "default_params", "variant"]
 
 DEFAULT_MARGIN_M = 0.05  # clearance kept beyond the footprint: sonar noise and a 0.2 s ZOH
 
 
-def default_params() -> SystemParams:
-    """The recommended preset: the thesis with the departures listed in the code.
+@dataclass(frozen=True, slots=True)
+class Lever:
+    """One departure of ``default`` from the thesis: a name, the reason, and the change."""
 
-    Departures
-    ----------
-    sonar.mode = 'sensor' (E13, E22)
-        Echoes are placed from the transducer poses, so obstacle points lie on the walls and
-        a radius can be stated against the real footprint; the thesis's centre placement
-        leaves holes at convex corners and wall ends.
-    mpc.radius_m = robot.radius_m + DEFAULT_MARGIN_M (E22, thesis section 7)
-        The collision radius follows the footprint (0.25 m) with a margin, instead of
-        0.15 m relative to centre-placed echoes.
+    name: str
+    reason: str
+    apply: Callable[[SystemParams], SystemParams]
+
+
+def _sensor_placement(p: SystemParams) -> SystemParams:
+    return replace(p, sonar=replace(p.sonar, mode="sensor"))
+
+
+def _footprint_radius(p: SystemParams) -> SystemParams:
+    return replace(p, mpc=replace(p.mpc, radius_m=p.robot.radius_m + DEFAULT_MARGIN_M))
+
+
+def _unseen_occupied(p: SystemParams) -> SystemParams:
+    return replace(p, mpc=replace(p.mpc, unseen="occupied"))
+
+
+def _force_tolerance(p: SystemParams) -> SystemParams:
+    return replace(p, solver=replace(p.solver, hard_tol=0.01))
+
+
+def _plan_fallback(p: SystemParams) -> SystemParams:
+    return replace(p, mpc=replace(p.mpc, fallback="plan"))
+
+
+def _turn_weight(p: SystemParams) -> SystemParams:
+    fx, _, ft = p.mpc.force_threshold
+    q = p.mpc.force_weight
+    return replace(p, mpc=replace(p.mpc, force_weight=(q[0], q[1], q[0] * (fx / ft) ** 2)))
+
+
+def _fast_resolve(p: SystemParams) -> SystemParams:
+    return replace(p, sim=replace(p.sim, solve_period_ticks=20))
+
+
+LEVERS: tuple[Lever, ...] = (
+    Lever(
+        "sensor-placement",
+        "E13, E22: echoes placed from the transducer poses lie on the walls, so the radius "
+        "can be stated against the real footprint; centre placement leaves holes at convex "
+        "corners and wall ends",
+        _sensor_placement,
+    ),
+    Lever(
+        "footprint-radius",
+        "E22, thesis section 7: r follows the 0.25 m footprint plus a 5 cm margin, instead "
+        "of 0.15 m relative to centre-placed echoes",
+        _footprint_radius,
+    ),
+    Lever(
+        "unseen-occupied",
+        "E21: the sector behind the sonar ring is never sensed; treating it as occupied "
+        "(no data, no go) keeps position teleoperation from reversing the robot into it",
+        _unseen_occupied,
+    ),
+    Lever(
+        "force-tolerance",
+        "E23: the force bound (4.13) binds with equality when the operator pushes at the "
+        "device's 5 N; a 1 % tolerance keeps rounding from labelling such solves failed",
+        _force_tolerance,
+    ),
+    Lever(
+        "plan-fallback",
+        "E23: a failed solve whose plan keeps every obstacle constraint is applied (else "
+        "the previous plan, else the brake) instead of a brake that cancels the operator",
+        _plan_fallback,
+    ),
+    Lever(
+        "turn-weight",
+        "E20: Q = diag(1, 1, 0.1) with a_theta = 10 makes a corrective turn nearly free, so "
+        "the MPC steers the robot away from the path (and into rotational deadlocks); the "
+        "torque is weighted like the forces at the same share of its threshold (4.13): "
+        "Q33 = Q11 (5 N / 2 N m)^2 = 6.25",
+        _turn_weight,
+    ),
+    Lever(
+        "fast-resolve",
+        "the plan is solved again every 20 ms (50 Hz) with the 0.2 s model step kept, so it "
+        "reacts to the operator's force steps within 20 ms instead of 200 ms",
+        _fast_resolve,
+    ),
+)
+
+
+def default_params(without: str | None = None) -> SystemParams:
+    """The recommended preset: the thesis with every lever of :data:`LEVERS` applied.
+
+    ``without`` leaves that lever at the thesis value (an ablation).
     """
-    base = SystemParams()
-    radius = base.robot.radius_m + DEFAULT_MARGIN_M
-    return replace(
-        base,
-        sonar=replace(base.sonar, mode="sensor"),
-        mpc=replace(base.mpc, radius_m=radius),
-    )
+    names = [lever.name for lever in LEVERS]
+    if without is not None and without not in names:
+        raise ConfigError(f"unknown lever {without!r}; known: {', '.join(names)}")
+    params = SystemParams()
+    for lever in LEVERS:
+        if lever.name != without:
+            params = lever.apply(params)
+    return params
+
+
+def variant(name: str) -> SystemParams:
+    """``default`` or ``default~LEVER`` (the default without one lever)."""
+    if name == "default":
+        return default_params()
+    base, sep, lever = name.partition("~")
+    if base != "default" or not sep:
+        raise ConfigError(f"unknown preset {name!r}; known: thesis, default, default~LEVER")
+    return default_params(without=lever)

@@ -8,12 +8,14 @@ which obstacle model it needs (``obstacles``): the loop then feeds it the point 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
 import numpy as np
 
 from ..geometry import FloatArray
+from ..params import SystemParams
 
 __all__ = [
     "STATUS_NAMES",
@@ -22,6 +24,8 @@ __all__ = [
     "NoAssistance",
     "Observation",
     "Status",
+    "collision_radius_m",
+    "placement_radius_m",
 ]
 
 ObstacleModel = Literal["none", "points", "segments"]
@@ -35,6 +39,7 @@ class Status:
     SOFT = 2  # solved with some soft-constraint slack (an infeasible problem, E16)
     FAILED = 3  # the solver failed; the fallback command was applied (E16)
     LATE = 4  # the solve took longer than its period; the fallback command was applied
+    ERROR = 5  # the step raised; the loop held the robot (see sim.watchdog)
 
 
 STATUS_NAMES: dict[int, str] = {
@@ -43,6 +48,7 @@ STATUS_NAMES: dict[int, str] = {
     Status.SOFT: "soft",
     Status.FAILED: "failed",
     Status.LATE: "late",
+    Status.ERROR: "error",
 }
 
 
@@ -115,3 +121,33 @@ class NoAssistance:
 
     def step(self, obs: Observation) -> AssistCommand:
         return AssistCommand(c_d=np.zeros(3))
+
+
+def placement_radius_m(params: SystemParams) -> float:
+    """The least collision radius about obstacle points that keeps the footprint clear [m].
+
+    In ``sensor`` placement the points are the echoes themselves: the footprint radius. In
+    the thesis's placement (4.15) a point sits at centre + range, displaced from the echo
+    by the transducer's offset s from the centre (E13), so by the triangle inequality a
+    radius of ``footprint + max |s|`` is needed to keep the footprint off the echo from every
+    later pose; the thesis's r = 0.15 m relies on the displacement pointing at the robot,
+    which fails at convex corners and wall ends (E22).
+    """
+    footprint = float(params.robot.radius_m)
+    if params.sonar.mode == "sensor":
+        return footprint
+    offsets = [math.hypot(x, y) for x, y, _ in params.sonar.units]
+    return footprint + max(offsets)
+
+
+def collision_radius_m(params: SystemParams) -> float:
+    """The collision radius every assistance keeps from obstacle points [m].
+
+    ``mpc.radius_m`` (r of Table 6.1), raised to the footprint radius in ``sensor``
+    placement, where r is measured from true echo points and a smaller one is unsafe by
+    construction (E22). In the thesis's placement it is r as the thesis states it.
+    """
+    r = float(params.mpc.radius_m)
+    if params.sonar.mode == "sensor":
+        return max(r, float(params.robot.radius_m))
+    return r

@@ -22,14 +22,24 @@ E14, and the better of the two starts by the merit is used), and applies only th
 
 from __future__ import annotations
 
+import math
 import time
+from dataclasses import replace
 from typing import Literal
 
 import numpy as np
 
 from ..geometry import FloatArray
 from ..params import MpcParams, SystemParams, TeleopParams
-from .base import STATUS_NAMES, AssistCommand, Observation, ObstacleModel, Status
+from ..sonar import transducer_poses
+from .base import (
+    STATUS_NAMES,
+    AssistCommand,
+    Observation,
+    ObstacleModel,
+    Status,
+    collision_radius_m,
+)
 from .forecast import history_needed_s
 from .model import ClosedLoopModel, build_model
 from .problem import (
@@ -40,9 +50,11 @@ from .problem import (
     nearest_point,
     shift_plan,
     start_plans,
+    violations,
 )
 from .reference import solve_slsqp
 from .sqp import SolveResult, SqpSettings, solve_sqp
+from .unseen import field_of_view_half_rad, unseen_obstacles
 
 __all__ = ["MpcAssistance"]
 
@@ -72,9 +84,14 @@ class MpcAssistance:
         warmup: bool = True,
     ) -> None:
         if isinstance(params, SystemParams):
-            mpc, teleop = params.mpc, params.teleop
+            mpc, teleop = replace(params.mpc, radius_m=collision_radius_m(params)), params.teleop
+            fov = field_of_view_half_rad(
+                transducer_poses(params.sonar.units), math.radians(params.sonar.beam_width_deg)
+            )
+            settings = settings or params.solver
         else:
             mpc, teleop = params
+            fov = math.pi  # no sonar ring given: nothing is known to be unseen
         if obstacles not in ("points", "segments"):
             raise ValueError(f"obstacles must be 'points' or 'segments', got {obstacles!r}")
         if solver not in ("sqp", "slsqp"):
@@ -86,6 +103,7 @@ class MpcAssistance:
         self.obstacles: ObstacleModel = self._kind
         self.mpc, self.teleop, self.solver = mpc, teleop, solver
         self.settings = settings or SqpSettings()
+        self.fov_half_rad = fov
         self.deadline_s = deadline_s
         self.model: ClosedLoopModel = build_model(teleop, mpc.step_s)
         self.history_s = history_needed_s(mpc.forecast_window_s)
@@ -111,7 +129,9 @@ class MpcAssistance:
         free, brake = start_plans(problem)
         rows = [free, brake]
         if self._plan is not None and self._plan.shape == free.shape:
-            rows += [shift_plan(self._plan), shift_plan(self._plan, brake[-2:])]
+            # Unshifted too: a solve less than T_s after the last one (a faster solve rate)
+            # continues the same plan.
+            rows += [shift_plan(self._plan), shift_plan(self._plan, brake[-2:]), self._plan]
         return np.vstack(rows)
 
     def solve(self, problem: MpcProblem, starts: FloatArray) -> SolveResult:
@@ -120,10 +140,21 @@ class MpcAssistance:
             return solve_slsqp(problem, starts)
         return solve_sqp(problem, starts, self.settings)
 
+    def observe(self, obs: Observation) -> Observation:
+        """The observation with the unseen sector's virtual obstacles added (E21)."""
+        if self.mpc.unseen != "occupied":
+            return obs
+        virtual = unseen_obstacles(
+            obs.x_s, self._kind, self.mpc.radius_m + self.mpc.unseen_margin_m, self.fov_half_rad
+        )
+        if self._kind == "points":
+            return replace(obs, points=np.vstack([np.reshape(obs.points, (-1, 2)), virtual]))
+        return replace(obs, segments=np.vstack([np.reshape(obs.segments, (-1, 4)), virtual]))
+
     def step(self, obs: Observation) -> AssistCommand:
         """Solve at the observation and return the first move (4.25); see the module notes."""
         t0 = time.perf_counter()
-        problem = build_problem(obs, self.model, self.mpc, self._kind)
+        problem = build_problem(self.observe(obs), self.model, self.mpc, self._kind)
         starts = self.starts(problem)
         result = self.solve(problem, starts)
         status, z, states = result.status, result.z, result.states
@@ -131,16 +162,53 @@ class MpcAssistance:
         if late:
             status = Status.LATE
         if status == Status.SOFT and self._cuts_through(problem, states):
-            z, states = (
-                starts[1],
-                np.vstack([problem.x0[None, :3], commands(problem, starts[1])[1]]),
-            )
+            z, states = starts[1], self._states(problem, starts[1])
         if status in (Status.FAILED, Status.LATE):
-            z = starts[1]
-            states = np.vstack([problem.x0[None, :3], commands(problem, z)[1]])
+            z = self._fallback_plan(problem, starts, result if not late else None)
+            states = self._states(problem, z)
         elif status == Status.OK and problem.obstacles.shape[0] == 0:
             status = Status.INACTIVE
         self._plan = result.z if status in (Status.OK, Status.INACTIVE, Status.SOFT) else None
+        return self._command(problem, z, status, states, t0)
+
+    def fallback(self, obs: Observation) -> AssistCommand:
+        """The command of a step whose solve is reported failed (an injected solver fault):
+        the fallback of ``mpc.fallback`` without the solver's own plan."""
+        t0 = time.perf_counter()
+        problem = build_problem(self.observe(obs), self.model, self.mpc, self._kind)
+        starts = self.starts(problem)
+        z = self._fallback_plan(problem, starts, None)
+        self._plan = None
+        return self._command(problem, z, Status.FAILED, self._states(problem, z), t0)
+
+    def _fallback_plan(
+        self, problem: MpcProblem, starts: FloatArray, result: SolveResult | None
+    ) -> FloatArray:
+        """The plan applied after a failed solve (E16, E23; ``mpc.fallback``).
+
+        'brake' (the thesis reading): the plan that cancels the operator's predicted
+        motion. 'plan': a plan that misses only a speed or force bound still keeps every
+        obstacle constraint, and braking instead would cancel the operator's push (a stall):
+        so the solver's plan if it is collision-free, else the previous plan shifted (the
+        classic MPC fallback) if that one is, else the brake.
+        """
+        brake: FloatArray = starts[1]
+        if self.mpc.fallback == "brake":
+            return brake
+        tol = self.settings.feas_tol_m
+        clear = result is not None and result.collision_violation_m <= tol
+        if result is not None and clear and np.all(np.isfinite(result.z)):
+            return result.z
+        shifted: FloatArray = starts[2] if starts.shape[0] > 2 else brake
+        return shifted if violations(problem, shifted)[0] <= tol else brake
+
+    @staticmethod
+    def _states(problem: MpcProblem, z: FloatArray) -> FloatArray:
+        return np.vstack([problem.x0[None, :3], commands(problem, z)[1]])
+
+    def _command(
+        self, problem: MpcProblem, z: FloatArray, status: int, states: FloatArray, t0: float
+    ) -> AssistCommand:
         c_d = first_command(problem, z)
         self.counts[STATUS_NAMES[status]] += 1
         return AssistCommand(

@@ -36,6 +36,7 @@ import numpy as np
 
 from .._jit import jit
 from ..geometry import FloatArray
+from ..params import SolverParams
 from . import _collision as _collision_module
 from . import _kernels as _kernels_module
 from . import _qp as _qp_module
@@ -49,40 +50,16 @@ from .problem import MpcProblem, kernel_arrays
 __all__ = ["SolveResult", "SqpSettings", "solve_sqp"]
 
 
-@dataclass(frozen=True, slots=True, kw_only=True)
-class SqpSettings:
-    """Tuning of :func:`solve_sqp` (defaults chosen with the solver benchmark).
+SqpSettings = SolverParams  # the solver's tuning lives with every other parameter
 
-    max_iter : SQP iterations (10: see the solver benchmark; warm starts refine next step)
-    n_select : obstacle constraints per step in each QP (the nearest ones)
-    select_margin_m : only obstacles within ``r + select_margin_m`` of a step enter the QP [m]
-    hess_floor : smallest eigenvalue of the QP Hessian (times the smallest step weight)
-    slack_reg : mu, the small quadratic weight on the slacks (strict convexity)
-    pred_tol : stop when the predicted merit decrease is below ``pred_tol (1 + |merit|)``
-    step_tol : stop when the accepted step is below this [N]
-    armijo, max_backtrack : sufficient-decrease fraction and halvings of the line search
-    feas_tol_m : collision violation tolerated in an OK plan [m]
-    hard_tol : normalised speed/force violation tolerated in an OK plan
-    """
 
-    max_iter: int = 10
-    n_select: int = 4
-    select_margin_m: float = 0.3
-    hess_floor: float = 1e-2
-    slack_reg: float = 1.0
-    pred_tol: float = 1e-5
-    step_tol: float = 1e-6
-    armijo: float = 1e-4
-    max_backtrack: int = 12
-    feas_tol_m: float = 1e-4
-    hard_tol: float = 1e-6
-
-    def as_array(self, n_select: int) -> FloatArray:
-        return np.array([
-            self.max_iter, n_select, self.select_margin_m, self.hess_floor, self.slack_reg,
-            self.pred_tol, self.step_tol, self.armijo, self.max_backtrack,
-            0.5 * self.feas_tol_m, 0.5 * self.hard_tol,
-        ], dtype=float)  # fmt: skip
+def settings_array(st: SolverParams, n_select: int) -> FloatArray:
+    """The settings as the compiled SQP reads them (``cfg``)."""
+    return np.array([
+        st.max_iter, n_select, st.select_margin_m, st.hess_floor, st.slack_reg,
+        st.pred_tol, st.step_tol, st.armijo, st.max_backtrack,
+        0.5 * st.feas_tol_m, 0.5 * st.hard_tol,
+    ], dtype=float)  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -365,7 +342,7 @@ def solve_sqp(
     z, states = np.empty(2 * problem.k), np.empty((problem.k + 1, 6))
     hist = np.zeros((max(st.max_iter, 1), 5))
     Z0 = np.ascontiguousarray(np.atleast_2d(np.asarray(z0, dtype=float)))
-    out = _sqp(Z0, mdl, pb, problem.model.isotropic, st.as_array(n_sel), z, hist, states)
+    out = _sqp(Z0, mdl, pb, problem.model.isotropic, settings_array(st, n_sel), z, hist, states)
     it, conv, qp_total, rows, phi, cost, col, hard = out
     if history is not None:
         history.extend((h[0], h[1], h[2], int(h[3]), int(h[4])) for h in hist[:it])

@@ -44,7 +44,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..geometry import FloatArray
 from ..params import SystemParams, TeleopParams
-from .base import AssistCommand, Observation, ObstacleModel, Status
+from .base import AssistCommand, Observation, ObstacleModel, Status, collision_radius_m
 
 __all__ = [
     "SpeedResponse",
@@ -59,15 +59,8 @@ __all__ = [
 
 
 def collision_radius(params: SystemParams) -> float:
-    """The collision radius the baselines use, the same as the MPC's (E13) [m].
-
-    In the ``thesis`` sonar mode the echoes sit at centre + range (4.15), and r = 0.15 m of
-    Table 6.1 is relative to such points; in the ``sensor`` mode the points are true wall
-    points and the radius is the footprint's (``robot.radius_m``).
-    """
-    if params.sonar.mode == "sensor":
-        return float(params.robot.radius_m)
-    return float(params.mpc.radius_m)
+    """The collision radius the baselines use, the MPC's: :func:`.base.collision_radius_m`."""
+    return collision_radius_m(params)
 
 
 def max_command(params: SystemParams) -> float:

@@ -19,21 +19,39 @@ its calibration):
   x U(0.7, 1.3), planar force limit x U(0.7, 1.2) (0.3-0.8 m, 0.1-0.3 s with the defaults).
 - ``careless``: pushes a constant force, the preset's push x U(0.6, 1.4), toward the goal
   (turning toward it with the hand's rotational stiffness), never looking at the walls.
+
+Faults
+------
+With probability ``fault_share`` (a sweep setting, 0 by default) a case also carries one
+fault of the ``[faults]`` group (:class:`~mpcteleop.params.FaultParams`), drawn from
+``default_rng([case_seed, 2])`` uniformly among: the sonar stream stopping, 10 % echo
+dropouts, 20 % solver failures, a 0.1 s NaN burst of the hand force, a silent hand-force
+stream; the times are U(2, 12) s. Every method of the case meets the same fault.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
 
 from ..errors import ScenarioError
-from ..params import OperatorParams, SystemParams
+from ..params import FaultParams, OperatorParams, SystemParams
 from ..sim.generator import GeneratedWorld, GeneratorParams, generate_world
 from ..sim.operators import CarelessOperator, Operator, PathOperator
 
-__all__ = ["Case", "OperatorSpec", "build_operator", "draw_case", "draw_operator"]
+__all__ = [
+    "FAULT_KINDS",
+    "Case",
+    "OperatorSpec",
+    "build_operator",
+    "draw_case",
+    "draw_faults",
+    "draw_operator",
+]
+
+FAULT_KINDS = ("sonar_stop", "sonar_dropout", "solver_fail", "operator_nan", "operator_silent")
 
 CARELESS_SHARE = 0.25
 
@@ -79,6 +97,20 @@ def draw_operator(
     return OperatorSpec("path", params)
 
 
+def draw_faults(rng: np.random.Generator) -> tuple[str, FaultParams]:
+    """One fault of :data:`FAULT_KINDS` (module notes): its name and its parameters."""
+    kind = str(FAULT_KINDS[int(rng.integers(len(FAULT_KINDS)))])
+    t = float(rng.uniform(2.0, 12.0))
+    faults = {
+        "sonar_stop": FaultParams(sonar_stop_s=t),
+        "sonar_dropout": FaultParams(sonar_dropout_prob=0.1),
+        "solver_fail": FaultParams(solver_fail_prob=0.2),
+        "operator_nan": FaultParams(operator_nan_s=t),
+        "operator_silent": FaultParams(operator_silent_s=t),
+    }[kind]
+    return kind, faults
+
+
 @dataclass(frozen=True, slots=True)
 class Case:
     """One benchmark case (module notes).
@@ -89,12 +121,15 @@ class Case:
     kind : world kind
     map_file : the ``.map`` of a ``map`` world, else None
     operator : the drawn operator
+    fault : name of the injected fault (``none``) and its parameters
     """
 
     seed: int
     kind: str
     map_file: str | None
     operator: OperatorSpec
+    fault: str = "none"
+    faults: FaultParams = field(default_factory=FaultParams)
 
     def world(self, params: GeneratorParams | None = None) -> GeneratedWorld:
         """The case's world (deterministic in the seed)."""
@@ -102,7 +137,11 @@ class Case:
 
 
 def draw_case(
-    seed: int, kinds: tuple[str, ...], maps: tuple[str, ...], base: OperatorParams
+    seed: int,
+    kinds: tuple[str, ...],
+    maps: tuple[str, ...],
+    base: OperatorParams,
+    fault_share: float = 0.0,
 ) -> Case:
     """The case of ``seed``: kind uniform over ``kinds`` (``map``: a map uniform over ``maps``).
 
@@ -119,7 +158,12 @@ def draw_case(
     kind = str(kinds[int(rng.integers(len(kinds)))])
     map_file = str(maps[int(rng.integers(len(maps)))]) if kind == "map" else None
     operator = draw_operator(np.random.default_rng([seed, 1]), base)
-    return Case(seed=seed, kind=kind, map_file=map_file, operator=operator)
+    case = Case(seed=seed, kind=kind, map_file=map_file, operator=operator)
+    rng = np.random.default_rng([seed, 2])
+    if fault_share > 0.0 and rng.random() < fault_share:
+        fault, faults = draw_faults(rng)
+        case = replace(case, fault=fault, faults=faults)
+    return case
 
 
 def build_operator(spec: OperatorSpec, world: GeneratedWorld, params: SystemParams) -> Operator:

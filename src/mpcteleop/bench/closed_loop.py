@@ -22,7 +22,7 @@ import sys
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -44,14 +44,18 @@ __all__ = [
     "TIMING_KEYS",
     "RunTask",
     "SweepConfig",
+    "auto_duration_s",
     "goal_metrics",
     "read_results",
     "run_sweep",
     "run_task",
+    "split_method",
 ]
 
 TIMING_KEYS = frozenset({"realtime_factor", "mpc_solve_ms_p50", "mpc_solve_ms_p99", "wall_time_s"})
 RESULTS = "results.jsonl"
+AUTO_BASE_S = 15.0  # of auto_duration_s [s]
+AUTO_SPEED_M_S = 0.2  # of auto_duration_s: below the operators' median speed [m/s]
 SWEEP = "sweep.json"
 
 
@@ -61,17 +65,20 @@ class RunTask:
 
     Attributes
     ----------
-    case : world, operator and seeds
-    method : an assistance name of :data:`~mpcteleop.avoidance.registry.ASSISTS`
-    duration_s : simulated time [s]
-    params : every parameter of the system
+    case : world, operator, fault and seeds
+    method : ``ASSIST`` or ``ASSIST@PRESET``, ASSIST a name of
+        :data:`~mpcteleop.avoidance.registry.ASSISTS` (see :func:`split_method`)
+    duration_s : simulated time [s], or None for :func:`auto_duration_s` of the case; a run
+        ends early once the goal is reached
+    params : every parameter of the system (the method's preset; the case's faults are
+        applied on top)
     generator : ranges of the random worlds
     goal_tol_m : the goal counts as reached within this distance of the robot centre [m]
     """
 
     case: Case
     method: str
-    duration_s: float
+    duration_s: float | None
     params: SystemParams
     generator: GeneratorParams
     goal_tol_m: float
@@ -94,6 +101,22 @@ def goal_metrics(trace: Trace, goal: np.ndarray, tol_m: float) -> dict[str, Any]
     }
 
 
+def split_method(spec: str) -> tuple[str, str | None]:
+    """``'mpc-lines@thesis'`` -> ``('mpc-lines', 'thesis')``; no ``@`` -> (spec, None)."""
+    name, sep, preset_name = spec.partition("@")
+    return name, (preset_name if sep else None)
+
+
+def auto_duration_s(path_length_m: float) -> float:
+    """Simulated time granted to a case whose intended path is ``path_length_m`` long [s].
+
+    ``AUTO_BASE_S + L / AUTO_SPEED_M_S``: the operators drive at about 0.26 m/s median on
+    their way (indexing included), so a run of this length ends with the operator at the
+    goal unless the assistance held it back, and the goal rate measures the assistance.
+    """
+    return AUTO_BASE_S + path_length_m / AUTO_SPEED_M_S
+
+
 def run_task(task: RunTask) -> dict[str, Any]:
     """Simulate ``task`` and return its record (pure: the same task gives the same record,
     up to :data:`TIMING_KEYS`)."""
@@ -102,10 +125,19 @@ def run_task(task: RunTask) -> dict[str, Any]:
     world = gw.world
     if world.goal is None:
         raise ScenarioError(f"world {world.name!r} has no goal")
-    operator = build_operator(task.case.operator, gw, task.params)
-    assist = make_assist(task.method, task.params)
+    params = replace(task.params, faults=task.case.faults)
+    operator = build_operator(task.case.operator, gw, params)
+    assist = make_assist(split_method(task.method)[0], params)
     info = RunInfo(world.name, task.method, task.case.operator.kind, task.case.seed)
-    trace = run(world, task.params, assist, operator, task.duration_s, task.case.seed, info=info)
+    duration = task.duration_s or auto_duration_s(gw.path_length_m)
+    goal = np.asarray(world.goal, dtype=float)[:2]
+
+    def at_goal(pose: np.ndarray) -> bool:
+        return bool(np.hypot(*(pose[:2] - goal)) <= task.goal_tol_m)
+
+    trace = run(
+        world, params, assist, operator, duration, task.case.seed, info=info, stop_when=at_goal
+    )
     record: dict[str, Any] = {"key": task.key, "case_seed": task.case.seed, "method": task.method}
     record |= run_metrics(trace)
     record |= goal_metrics(trace, world.goal, task.goal_tol_m)
@@ -116,6 +148,8 @@ def run_task(task: RunTask) -> dict[str, Any]:
         "path_clearance_m": gw.path_clearance_m,
         "intended_path_length_m": gw.path_length_m,
         "operator_params": task.case.operator.describe(),
+        "fault": task.case.fault,
+        "time_limit_s": duration,
         "wall_time_s": time.perf_counter() - t0,
     }
     return record
@@ -125,19 +159,24 @@ def run_task(task: RunTask) -> dict[str, Any]:
 class SweepConfig:
     """A sweep: ``runs`` cases of ``split`` from case seed ``seed``, each run by ``methods``.
 
-    Case i has the seed ``SPLIT_OFFSETS[split] + seed + i``.
+    Case i has the seed ``SPLIT_OFFSETS[split] + seed + i``. ``params`` are the parameters
+    of a method without ``@PRESET``; ``method_params`` those of each ``ASSIST@PRESET``
+    method. ``duration_s`` None grants each case :func:`auto_duration_s`. ``fault_share``
+    of the cases carry a fault (:mod:`.cases`).
     """
 
     runs: int
     methods: tuple[str, ...]
     split: str = "heldout"
     seed: int = 0
-    duration_s: float = 30.0
+    duration_s: float | None = None
     kinds: tuple[str, ...] = ("corridor", "doorway", "lturn", "clutter")
     maps: tuple[str, ...] = ()
     params: SystemParams = field(default_factory=SystemParams)
     generator: GeneratorParams = field(default_factory=GeneratorParams)
     goal_tol_m: float = 0.35
+    method_params: dict[str, SystemParams] = field(default_factory=dict)
+    fault_share: float = 0.0
 
     def __post_init__(self) -> None:
         if self.runs < 1:
@@ -149,8 +188,13 @@ class SweepConfig:
         span = min(v for v in SPLIT_OFFSETS.values() if v > 0)
         if not (self.seed >= 0 and self.seed + self.runs <= span):
             raise ConfigError(f"seed + runs must lie in [0, {span}], got {self.seed}+{self.runs}")
-        if not (self.duration_s > 0 and self.goal_tol_m > 0):
+        if not ((self.duration_s is None or self.duration_s > 0) and self.goal_tol_m > 0):
             raise ConfigError("duration_s and goal_tol_m must be positive")
+        if not (0.0 <= self.fault_share <= 1.0):
+            raise ConfigError(f"fault_share must be in [0, 1], got {self.fault_share}")
+        for m in self.methods:
+            if split_method(m)[1] is not None and m not in self.method_params:
+                raise ConfigError(f"method {m!r} names a preset but has no parameters")
 
     def fixed(self) -> dict[str, Any]:
         """The settings a folder's runs share (all but ``runs`` and ``methods``)."""
@@ -163,6 +207,7 @@ class SweepConfig:
             "params": params_to_dict(self.params),
             "generator": json.loads(json.dumps(asdict(self.generator))),
             "goal_tol_m": self.goal_tol_m,
+            "fault_share": self.fault_share,
         }
 
     def tasks(self) -> list[RunTask]:
@@ -171,10 +216,13 @@ class SweepConfig:
         maps = tuple(str(Path(m).resolve()) for m in self.maps)
         out = []
         for i in range(self.runs):
-            case = draw_case(offset + self.seed + i, self.kinds, maps, self.params.operator)
+            case = draw_case(
+                offset + self.seed + i, self.kinds, maps, self.params.operator, self.fault_share
+            )
             for m in self.methods:
+                params = self.method_params.get(m, self.params)
                 out.append(
-                    RunTask(case, m, self.duration_s, self.params, self.generator, self.goal_tol_m)
+                    RunTask(case, m, self.duration_s, params, self.generator, self.goal_tol_m)
                 )
         return out
 

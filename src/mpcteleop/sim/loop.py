@@ -13,6 +13,12 @@ never accumulated. Every rate is an integer number of ticks. Within tick n, in t
    velocity command and the robot's (v, omega); the felt force f_c by (3.24).
 5. **integrate**: the master handle and the robot advance one tick; contact is resolved.
 6. **record** the tick.
+
+Guards (:mod:`.watchdog`) stand between the hardware and the rest: the hand-force reading
+is checked before anything uses it, a command that is not finite becomes zero, an
+assistance that raises is held (the run goes on), and an assistance that needs sensing
+holds the robot while the sonar data is stale. Faults (:mod:`.faults`, ``[faults]``) are
+injected at the same places, so the guards can be tested.
 """
 
 from __future__ import annotations
@@ -26,21 +32,25 @@ from functools import partial
 import numpy as np
 
 from .. import __version__
-from ..avoidance.base import Assistance, Observation
+from ..avoidance.base import Assistance, AssistCommand, Observation, Status
 from ..config import params_to_dict
 from ..geometry import FloatArray, point_segment_distance, segments_near
+from ..mapping.adapters import make_obstacle_model
 from ..master import Master, MasterState
 from ..params import SystemParams
 from ..robot import Robot
 from ..sonar import SonarRing
 from ..teleop import TeleopController, TeleopState
+from .faults import FaultInjector
 from .operators import Operator, OperatorView, hand_force
 from .trace import Trace
+from .watchdog import Hold, Watchdog, WatchdogState
 from .world import World
 
 __all__ = ["RunInfo", "run"]
 
 _NEAR_REFRESH_TICKS = 50  # how often the robot's list of nearby walls is refreshed
+_STOP_CHECK_TICKS = 100  # how often ``stop_when`` is asked
 
 
 @dataclass(frozen=True)
@@ -68,6 +78,12 @@ class _Recorder:
         self.qd_s_des = np.zeros((n, 2))
         self.collision = np.zeros(n, dtype=bool)
         self.clutch = np.zeros(n, dtype=bool)
+        self.hold = np.zeros(n, dtype=np.int8)
+
+    def truncate(self, n: int) -> None:
+        """Keep the first n ticks (a run that stopped early)."""
+        for name, value in vars(self).items():
+            setattr(self, name, value[:n])
 
 
 def run(
@@ -80,6 +96,7 @@ def run(
     info: RunInfo | None = None,
     progress: Callable[[float], None] | None = None,
     handle_start: FloatArray | None = None,
+    stop_when: Callable[[FloatArray], bool] | None = None,
 ) -> Trace:
     """Simulate the teleoperated robot in ``world`` for ``duration_s`` and return its trace.
 
@@ -94,6 +111,8 @@ def run(
     progress : called now and then with the share of the run done, in [0, 1]
     handle_start : (3,) initial handle pose about the workspace centre (default centred);
         a displaced handle starts the run with a tracking error ``-k_p handle_start``
+    stop_when : asked every ``_STOP_CHECK_TICKS`` with the robot pose (3,); True ends the
+        run there (for example at the goal), and the trace holds the ticks run so far
     """
     if world.start is None:
         raise ValueError(f"world {world.name!r} has no start pose; give one")
@@ -116,8 +135,14 @@ def run(
         m_state.x = np.asarray(handle_start, dtype=float).copy()
     t_state = TeleopState.zero()
     s_state = ring.initial_state()
-    mapper = _make_mapper(assist, params)
+    mapper = make_obstacle_model(assist.obstacles, params)
     assist.reset()
+    faults = FaultInjector(params.faults, seed)
+    watchdog = Watchdog(params.watchdog, sim.sonar_period_ticks * dt)
+    w_state = WatchdogState()
+    needs_sensing = assist.obstacles != "none"
+    hold = Hold.NONE
+    assist_errors: list[str] = []
 
     sonar_every = sim.sonar_period_ticks
     if params.sonar.schedule == "sequential":
@@ -152,13 +177,15 @@ def run(
             near = segments_near(world.walls, x_s[:2], near_reach)
 
         # 1. sense
-        if n % sonar_every == 0:
+        if n % sonar_every == 0 and faults.sonar_alive(t):
             s_state, sweep = ring.sweep(s_state, x_s, world.walls, rng)
+            ranges, points = faults.drop_echoes(sweep.ranges, sweep.points)
+            watchdog.sweep_arrived(w_state, t)
             sonar_t.append(t)
-            sonar_range.append(sweep.ranges)
-            sonar_points.append(sweep.points)
+            sonar_range.append(ranges)
+            sonar_points.append(points)
             if mapper is not None:
-                mapper.push(sweep.points)
+                mapper.push(points)
 
         # 2. avoid
         if n % solve_every == 0:
@@ -173,15 +200,21 @@ def run(
                 points=mapper.points() if mapper is not None else np.zeros((0, 2)),
                 segments=mapper.segments() if mapper is not None else np.zeros((0, 4)),
             )
-            cmd = assist.step(obs)
-            pending.append((n + latency_ticks, cmd.c_d))
+            cmd, error = _assist_step(assist, obs, faults)
+            if error is not None:
+                assist_errors.append(f"t={t:.3f} s: {error}")
+            hold = Hold.ASSIST_ERROR if cmd.status == Status.ERROR else Hold.NONE
+            pending.append((n + latency_ticks, watchdog.command(w_state, cmd.c_d)))
             mpc_rows.append((t, cmd.status, cmd.solve_ms, cmd.active_constraints, cmd.predicted))
         while pending and pending[0][0] <= n:
             c_d = pending.pop(0)[1]
 
-        # 3. operate
+        stale = needs_sensing and watchdog.sensing_stale(w_state, t)
+        held = Hold.STALE_SONAR if stale else hold
+
+        # 3. operate: the F/T reading passes the watchdog before anything uses it
         action = operator.step(_view(t, m_state, x_s, kp, workspace, master))
-        f_m = action.force
+        f_m = watchdog.hand(w_state, t, faults.hand_reading(t, action.force))
 
         # 4. teleoperate
         x_m = m_state.x + m_state.offset
@@ -203,6 +236,8 @@ def run(
             v_des, w_des = float(out.qd_s_des[0]), float(out.qd_s_des[1])
             f_c = out.f_c
         m_state.clutch = action.clutch
+        if held != Hold.NONE:
+            v_des, w_des = 0.0, 0.0  # the robot's own loop brings it to a stop
 
         # 5. integrate
         m_state = master.step(m_state, xd_m_des, f_m)
@@ -220,8 +255,13 @@ def run(
         rec.qd_s_des[n] = (v_des, w_des)
         rec.collision[n] = r_state.in_contact
         rec.clutch[n] = action.clutch
+        rec.hold[n] = held
         if progress is not None and n % 1000 == 0:
             progress(n / max(n_ticks, 1))
+        if stop_when is not None and n % _STOP_CHECK_TICKS == 0 and stop_when(r_state.pose):
+            rec.truncate(n + 1)
+            n_ticks = n + 1
+            break
 
     elapsed = time.perf_counter() - wall_clock
     if progress is not None:
@@ -241,6 +281,13 @@ def run(
         "realtime_factor": (n_ticks * dt) / elapsed if elapsed > 0 else math.inf,
         "params": params_to_dict(params),
         "tick_order": ["sense", "avoid", "operate", "teleoperate", "integrate", "record"],
+        "guards": {
+            "rejected_hand_samples": w_state.rejected_hand,
+            "silent_hand_ticks": w_state.silent_ticks,
+            "rejected_commands": w_state.rejected_command,
+            "assist_errors": len(assist_errors),
+            "first_assist_errors": assist_errors[:5],
+        },
     }
     return Trace(arrays=arrays, manifest=manifest)
 
@@ -265,50 +312,21 @@ def _view(
     )
 
 
-class _PointsModel:
-    """Adapter: the point memory (4.17) as the loop's obstacle model."""
-
-    def __init__(self, params: SystemParams) -> None:
-        from ..mapping.points import PointMemory
-
-        self.memory = PointMemory(params.mapper, n_beams=len(params.sonar.units))
-
-    def push(self, sweep_points: FloatArray) -> None:
-        self.memory.push(sweep_points)
-
-    def points(self) -> FloatArray:
-        return self.memory.points()
-
-    def segments(self) -> FloatArray:
-        return np.zeros((0, 4))
-
-
-class _SegmentsModel:
-    """Adapter: the incremental Hough extractor (Table 5.3) as the loop's obstacle model."""
-
-    def __init__(self, params: SystemParams) -> None:
-        from ..mapping.hough import HoughMapper
-
-        self.mapper = HoughMapper(params.mapper)
-
-    def push(self, sweep_points: FloatArray) -> None:
-        finite = sweep_points[np.all(np.isfinite(sweep_points), axis=1)]
-        if finite.shape[0]:
-            self.mapper.add_points(finite)
-
-    def points(self) -> FloatArray:
-        return np.zeros((0, 2))
-
-    def segments(self) -> FloatArray:
-        return self.mapper.segments()
-
-
-def _make_mapper(assist: Assistance, params: SystemParams) -> _PointsModel | _SegmentsModel | None:
-    if assist.obstacles == "points":
-        return _PointsModel(params)
-    if assist.obstacles == "segments":
-        return _SegmentsModel(params)
-    return None
+def _assist_step(
+    assist: Assistance, obs: Observation, faults: FaultInjector
+) -> tuple[AssistCommand, str | None]:
+    """One assistance step behind the guards: an injected solver failure takes the
+    assistance's own fallback (or a hold, if it has none); an exception becomes a hold and
+    a recorded status, never the end of the run (E16)."""
+    try:
+        if faults.solver_fails():
+            fallback = getattr(assist, "fallback", None)
+            if fallback is None:
+                return AssistCommand(c_d=np.zeros(3), status=Status.ERROR), None
+            return fallback(obs), None
+        return assist.step(obs), None
+    except Exception as exc:  # any failure of the assistance: hold, record, go on
+        return AssistCommand(c_d=np.zeros(3), status=Status.ERROR), f"{type(exc).__name__}: {exc}"
 
 
 def _assemble(
@@ -335,6 +353,7 @@ def _assemble(
         "qd_s_des": rec.qd_s_des,
         "collision": rec.collision,
         "clutch": rec.clutch,
+        "hold": rec.hold,
         "clearance": clearance,
         "sonar_t": np.asarray(sonar_t, dtype=float),
         "sonar_range": np.asarray(sonar_range, dtype=float).reshape(-1, n_units),

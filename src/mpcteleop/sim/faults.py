@@ -1,0 +1,58 @@
+"""Faults injected into the loop (the ``[faults]`` parameter group), to exercise the guards.
+
+A :class:`FaultInjector` sits between the simulated hardware and the rest of the loop: it
+can stop the sonar stream, drop echoes, turn the hand-force reading into NaN for a moment,
+silence the hand-force stream, and report assistance steps as failed. It draws from its own
+random stream (seeded from the run seed), so a run with faults off is bit for bit the run
+without an injector, and turning one fault on does not change the others' draws.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry import FloatArray
+from ..params import FaultParams
+
+__all__ = ["FaultInjector"]
+
+
+class FaultInjector:
+    """Applies the faults of ``params``; stateless apart from its random stream."""
+
+    def __init__(self, params: FaultParams, seed: int) -> None:
+        self.params = params
+        self._rng = np.random.default_rng([seed, 0xFA17])
+        self._hand_faults = params.operator_silent_s is not None or (
+            params.operator_nan_s is not None
+        )
+
+    def sonar_alive(self, t_s: float) -> bool:
+        """Whether a sweep due at ``t_s`` is delivered."""
+        stop = self.params.sonar_stop_s
+        return stop is None or t_s < stop
+
+    def drop_echoes(self, ranges: FloatArray, points: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The sweep with each echo lost with ``sonar_dropout_prob`` (NaN: no echo)."""
+        p = self.params.sonar_dropout_prob
+        if p <= 0.0:
+            return ranges, points
+        lost: np.ndarray = np.asarray(self._rng.random(ranges.shape[0]) < p)
+        return np.where(lost, np.nan, ranges), np.where(lost[:, None], np.nan, points)
+
+    def hand_reading(self, t_s: float, force: FloatArray) -> FloatArray | None:
+        """What the F/T sensor delivers at ``t_s``: the force, NaN, or None (no sample)."""
+        if not self._hand_faults:
+            return force
+        silent = self.params.operator_silent_s
+        if silent is not None and t_s >= silent:
+            return None
+        nan_t = self.params.operator_nan_s
+        if nan_t is not None and nan_t <= t_s < nan_t + self.params.nan_duration_s:
+            return np.full(3, np.nan)
+        return force
+
+    def solver_fails(self) -> bool:
+        """Whether this assistance step is reported failed."""
+        p = self.params.solver_fail_prob
+        return p > 0.0 and bool(self._rng.random() < p)
