@@ -63,9 +63,7 @@ def _radius(assist: Any) -> float:
     ids=["default", "thesis+sensor-placement"],
 )
 @pytest.mark.parametrize("name", [n for n in ASSISTS if n != "none"])
-def test_no_assistance_keeps_less_than_its_placement_needs(
-    params: SystemParams, name: str
-) -> None:
+def test_no_assistance_keeps_less_than_its_placement_needs(params: SystemParams, name: str) -> None:
     assist = make_assist(name, params)
     assert _radius(assist) >= placement_radius_m(params) - 1e-12
 
