@@ -112,6 +112,23 @@ def test_cases_are_seeded_and_the_heldout_split_is_disjoint() -> None:
             assert 2 / 3 - 1e-9 <= p.reaction_delay_s / base.reaction_delay_s <= 2.0
             assert 0.7 <= p.force_limit[0] / base.force_limit[0] <= 1.2
         else:
-            assert 0.6 <= p.push[0] / base.push[0] <= 1.4
+            assert 0.6 <= p.push[0] / base.push[0] <= 1.6
     with pytest.raises(ScenarioError, match=r"needs at least one \.map"):
         draw_case(0, ("map",), (), base)
+
+
+def test_fault_share_draws_every_fault_kind_deterministically() -> None:
+    from mpcteleop.bench.cases import FAULT_KINDS
+
+    base = OperatorParams()
+    kinds = ("corridor",)
+    plain = [draw_case(i, kinds, (), base) for i in range(300)]
+    assert all(c.fault == "none" and not c.faults.active for c in plain)
+    cases = [draw_case(i, kinds, (), base, fault_share=0.4) for i in range(300)]
+    faulty = [c for c in cases if c.fault != "none"]
+    assert 0.3 <= len(faulty) / len(cases) <= 0.5
+    assert {c.fault for c in faulty} == set(FAULT_KINDS)
+    assert all(c.faults.active for c in faulty)
+    # The fault does not disturb the rest of the case: same world kind and operator.
+    assert all(a.operator == b.operator and a.kind == b.kind for a, b in zip(plain, cases))
+    assert draw_case(7, kinds, (), base, 0.4) == draw_case(7, kinds, (), base, 0.4)

@@ -88,3 +88,28 @@ def test_empty_world_assisted_equals_unassisted_up_to_e14() -> None:
     gap = np.hypot(*(assisted["x_s"][:, :2] - plain["x_s"][:, :2]).T)
     assert gap.max() < 0.05
     assert math.isfinite(gap.max())
+
+
+@pytest.mark.parametrize("assist", ["none", "mpc-lines", "mpc-points"])
+def test_careless_six_newtons_at_a_wall_stops_short(assist: str) -> None:
+    # Issue: a careless hand pushing 6 N, beyond the device's 5 N (Table 6.1), straight at a
+    # wall 1.2 m ahead was driven into it. Under the default preset the robot must stop
+    # short of the wall.
+    from dataclasses import replace
+
+    from mpcteleop.config import preset
+    from mpcteleop.sim.operators import CarelessOperator
+
+    params = preset("default")
+    world = World(name="wall-1.2", walls=np.array([[1.45, -3.0, 1.45, 3.0]]), start=np.zeros(3))
+    op = CarelessOperator(replace(params.operator, push=(6.0, 0.0, 0.0)), 0.0)
+    trace = run(world, params, make_assist(assist, params), op, 12.0, 4)
+    if assist == "none":
+        assert trace["collision"].any()  # the case is a real threat
+        return
+    assert not trace["collision"].any()
+    assert trace["clearance"].min() > 0.0
+    # It got near (the assistance does not stop it far away), and at the end it no longer
+    # moves toward the wall (it may slide along it: the MPC steers aside, E20).
+    assert trace["x_s"][:, 0].max() > 0.6
+    assert np.abs(trace["xd_s"][-500:, 0]).max() < 0.02

@@ -17,7 +17,8 @@ its calibration):
 - ``path`` (probability 1 - ``careless_share``): follows the intended path; look-ahead
   x U(0.6, 1.6), reaction delay x U(0.67, 2), hand stiffness x U(0.6, 1.4), damping
   x U(0.7, 1.3), planar force limit x U(0.7, 1.2) (0.3-0.8 m, 0.1-0.3 s with the defaults).
-- ``careless``: pushes a constant force, the preset's push x U(0.6, 1.4), toward the goal
+- ``careless``: pushes a constant force, the preset's push x U(0.6, 1.6) (2.4-6.4 N: up to
+  beyond the device's 5 N rating, Table 6.1, as a heavy hand does), toward the goal
   (turning toward it with the hand's rotational stiffness), never looking at the walls.
 
 Faults
@@ -82,7 +83,7 @@ def draw_operator(
 ) -> OperatorSpec:
     """A random operator (module notes), its parameters drawn about ``base``."""
     if rng.random() < careless_share:
-        k = float(rng.uniform(0.6, 1.4))
+        k = float(rng.uniform(0.6, 1.6))
         return OperatorSpec("careless", replace(base, push=(base.push[0] * k, 0.0, 0.0)))
     ks, kd = float(rng.uniform(0.6, 1.4)), float(rng.uniform(0.7, 1.3))
     kl = float(rng.uniform(0.7, 1.2))

@@ -77,12 +77,22 @@ def _value(rec: dict[str, Any], key: str) -> float | None:
     return None if v is None else float(v)
 
 
+def _rates(recs: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Runs, collision rate and goal rate of a group of records."""
+    n = len(recs)
+    return {
+        "runs": n,
+        "collided": wilson_interval(sum(r["collisions"] > 0 for r in recs), n),
+        "goal_reached": wilson_interval(sum(bool(r["goal_reached"]) for r in recs), n),
+    }
+
+
 def summarize(records: Sequence[dict[str, Any]], methods: Sequence[str]) -> dict[str, Any]:
     """Per-method aggregates, per-kind rates and paired differences; see the module notes."""
     by_method: dict[str, list[dict[str, Any]]] = {m: [] for m in methods}
     for r in records:
         by_method.setdefault(r["method"], []).append(r)
-    out: dict[str, Any] = {"methods": {}, "by_kind": {}, "paired": {}}
+    out: dict[str, Any] = {"methods": {}, "by_kind": {}, "by_fault": {}, "paired": {}}
     for m, recs in by_method.items():
         entry: dict[str, Any] = {"runs": len(recs)}
         for key in RATES:
@@ -91,17 +101,12 @@ def summarize(records: Sequence[dict[str, Any]], methods: Sequence[str]) -> dict
         for key in MEANS:
             entry[key] = t_interval([v for r in recs if (v := _value(r, key)) is not None])
         out["methods"][m] = entry
-        per_kind: dict[str, Any] = {}
-        for kind in sorted({str(r.get("kind")) for r in recs}):
-            sub = [r for r in recs if str(r.get("kind")) == kind]
-            per_kind[kind] = {
-                "runs": len(sub),
-                "collided": wilson_interval(sum(r["collisions"] > 0 for r in sub), len(sub)),
-                "goal_reached": wilson_interval(
-                    sum(bool(r["goal_reached"]) for r in sub), len(sub)
-                ),
-            }
-        out["by_kind"][m] = per_kind
+        kinds = sorted({str(r.get("kind")) for r in recs})
+        out["by_kind"][m] = {k: _rates([r for r in recs if str(r.get("kind")) == k]) for k in kinds}
+        faults = sorted({str(r.get("fault", "none")) for r in recs})
+        out["by_fault"][m] = {
+            f: _rates([r for r in recs if str(r.get("fault", "none")) == f]) for f in faults
+        }
     for ref in _REFERENCES:
         if ref not in by_method:
             continue
@@ -110,17 +115,44 @@ def summarize(records: Sequence[dict[str, Any]], methods: Sequence[str]) -> dict
         for m, recs in by_method.items():
             if m == ref:
                 continue
-            pairs = [(r, base[r["case_seed"]]) for r in recs if r["case_seed"] in base]
-            out["paired"][ref][m] = {
-                key: t_interval(
-                    [
-                        a - b
-                        for r, s in pairs
-                        if (a := _value(r, key)) is not None and (b := _value(s, key)) is not None
-                    ]
-                )
-                for key in _PAIRED
-            }
+            out["paired"][ref][m] = {key: _paired(recs, base, key) for key in _PAIRED}
+    out["ablation"] = _ablation(by_method)
+    return out
+
+
+def _paired(
+    recs: Sequence[dict[str, Any]], base: dict[int, dict[str, Any]], key: str
+) -> dict[str, float | None]:
+    """Mean per-case difference ``rec - base`` of ``key`` over the cases both ran."""
+    return t_interval(
+        [
+            a - b
+            for r in recs
+            if (s := base.get(r["case_seed"])) is not None
+            and (a := _value(r, key)) is not None
+            and (b := _value(s, key)) is not None
+        ]
+    )
+
+
+def _ablation(by_method: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
+    """Each ``ASSIST@default~LEVER`` paired with ``ASSIST`` (or ``ASSIST@default``)."""
+    out: dict[str, Any] = {}
+    for m, recs in by_method.items():
+        assist, _, preset_name = m.partition("@")
+        if not preset_name.startswith("default~"):
+            continue
+        ref = by_method.get(assist) or by_method.get(f"{assist}@default")
+        if not ref:
+            continue
+        base = {r["case_seed"]: r for r in ref}
+        out[m] = {
+            "assist": assist,
+            "lever": preset_name.partition("~")[2],
+            "goal_reached": _paired(recs, base, "goal_reached"),
+            "collided": _paired(recs, base, "collided"),
+            "f_c_mean_n": _paired(recs, base, "f_c_mean_n"),
+        }
     return out
 
 
@@ -151,12 +183,51 @@ def summary_markdown(summary: dict[str, Any], title: str = "Closed-loop benchmar
         for m, per in summary["by_kind"].items():
             row = [_fmt(per[k]["collided"], 0, pct=True) if k in per else "-" for k in kinds]
             lines.append(f"| {m} | " + " | ".join(row) + " |")
+    lines += _ablation_lines(summary)
+    lines += _fault_lines(summary)
     for ref, per in summary["paired"].items():
         lines += ["", f"## Paired difference per case, method - {ref}", ""]
         lines += ["| method | " + " | ".join(_PAIRED) + " |", "|" + "---|" * (len(_PAIRED) + 1)]
         for m, d in per.items():
             lines.append(f"| {m} | " + " | ".join(_fmt(d[k], 3) for k in _PAIRED) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _ablation_lines(summary: dict[str, Any]) -> list[str]:
+    """The ablation table: each ``ASSIST@default~LEVER`` against ``ASSIST`` at default."""
+    rows = summary.get("ablation", {})
+    if not rows:
+        return []
+    head = ["method", "without lever", "collision rate", "goal reached", "mean f_c [N]"]
+    head += ["goal - default (paired)", "f_c - default (paired) [N]"]
+    out = ["", "## Ablation: the default preset without one lever", ""]
+    out += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for key, row in rows.items():
+        e = summary["methods"][key]
+        cells = [row["assist"], row["lever"], _fmt(e["collided"], 0, pct=True)]
+        cells += [_fmt(e["goal_reached"], 0, pct=True), _fmt(e["f_c_mean_n"])]
+        cells += [_fmt(row["goal_reached"], 2), _fmt(row["f_c_mean_n"], 2)]
+        out.append("| " + " | ".join(cells) + " |")
+    return out
+
+
+def _fault_lines(summary: dict[str, Any]) -> list[str]:
+    """Collision and goal rates per injected fault (cases without one: ``none``)."""
+    per = summary.get("by_fault", {})
+    faults = sorted({f for v in per.values() for f in v})
+    if faults == ["none"] or not faults:
+        return []
+    out = ["", "## Collision rate / goal reached by injected fault", ""]
+    out += ["| method | " + " | ".join(faults) + " |", "|" + "---|" * (len(faults) + 1)]
+    for m, by in per.items():
+        cells = [
+            f"{_fmt(by[f]['collided'], 0, pct=True)} / {_fmt(by[f]['goal_reached'], 0, pct=True)}"
+            if f in by
+            else "-"
+            for f in faults
+        ]
+        out.append(f"| {m} | " + " | ".join(cells) + " |")
+    return out
 
 
 def _plot(summary: dict[str, Any], path: Path) -> None:
