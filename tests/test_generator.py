@@ -130,5 +130,7 @@ def test_fault_share_draws_every_fault_kind_deterministically() -> None:
     assert {c.fault for c in faulty} == set(FAULT_KINDS)
     assert all(c.faults.active for c in faulty)
     # The fault does not disturb the rest of the case: same world kind and operator.
-    assert all(a.operator == b.operator and a.kind == b.kind for a, b in zip(plain, cases))
+    assert all(
+        a.operator == b.operator and a.kind == b.kind for a, b in zip(plain, cases, strict=True)
+    )
     assert draw_case(7, kinds, (), base, 0.4) == draw_case(7, kinds, (), base, 0.4)
