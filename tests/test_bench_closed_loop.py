@@ -152,3 +152,43 @@ def test_cli_runs_a_tiny_sweep(tmp_path: Path) -> None:
     assert _cli(*common, "--methods", "none,force-field", "--workers", "0").returncode == 0
     bad = _cli(*common, "--methods", "none,teleport", "--workers", "0")
     assert bad.returncode == 2 and "unknown method 'teleport'" in bad.stderr
+
+
+def test_summary_ablation_pairs_each_lever_with_the_default() -> None:
+    recs = [
+        {"key": f"{i}:{m}", "case_seed": i, "method": m, "kind": "corridor",
+         "collisions": 0, "goal_reached": g, "f_c_mean_n": f, "fault": "none"}
+        for i in range(6)
+        for m, g, f in (
+            ("mpc-lines", True, 0.5),
+            ("mpc-lines@default~turn-weight", i % 2 == 0, 0.2),
+        )
+    ]  # fmt: skip
+    s = summarize(recs, ["mpc-lines", "mpc-lines@default~turn-weight"])
+    row = s["ablation"]["mpc-lines@default~turn-weight"]
+    assert row["lever"] == "turn-weight" and row["assist"] == "mpc-lines"
+    assert row["goal_reached"]["value"] == pytest.approx(-0.5)
+    assert row["f_c_mean_n"]["value"] == pytest.approx(-0.3)
+    assert "mpc-lines" not in s["ablation"]
+
+
+def test_methods_at_presets_run_with_their_own_parameters() -> None:
+    from dataclasses import replace
+
+    from mpcteleop.bench.closed_loop import split_method
+    from mpcteleop.config import preset
+
+    thesis, default = preset("thesis"), preset("default")
+    config = replace(
+        _config(2, ("mpc-lines",)),
+        methods=("mpc-lines@thesis", "mpc-lines"),
+        params=default,
+        method_params={"mpc-lines@thesis": thesis},
+    )
+    tasks = config.tasks()
+    assert [t.method for t in tasks[:2]] == ["mpc-lines@thesis", "mpc-lines"]
+    assert tasks[0].params == thesis and tasks[1].params == default
+    assert tasks[0].case == tasks[1].case  # paired: same world, operator and fault
+    assert split_method("mpc-lines@default~fast-resolve") == ("mpc-lines", "default~fast-resolve")
+    with pytest.raises(ConfigError, match="names a preset"):
+        replace(config, method_params={})

@@ -128,3 +128,18 @@ def test_empty_world_metrics_are_finite() -> None:
     trace = simulate(RunSpec(scenario="empty", operator="path", duration_s=3.0), SystemParams())
     m = run_metrics(trace)
     assert (m["collisions"] == 0 and math.isinf(m["min_clearance_m"])) or m["min_clearance_m"] > 0
+
+
+def test_stop_when_ends_the_run_at_the_first_check_after_it_holds() -> None:
+    sc = get_scenario("empty")
+    params = SystemParams()
+    op = CarelessOperator(params.operator, 0.0)
+    full = run(sc.world, params, NoAssistance(), op, 6.0, 0)
+    op = CarelessOperator(params.operator, 0.0)
+    stopped = run(sc.world, params, NoAssistance(), op, 6.0, 0, stop_when=lambda p: p[0] > 0.5)
+    n = stopped["t"].shape[0]
+    crossed = int(np.argmax(full["x_s"][:, 0] > 0.5))
+    assert crossed > 0 and crossed <= n - 1 <= crossed + 100  # checked every 100 ticks
+    for name in ("x_s", "f_m", "c_d", "hold"):  # the same run, cut short
+        np.testing.assert_array_equal(stopped[name], full[name][:n])
+    assert stopped.manifest["duration_s"] == pytest.approx(n * params.sim.tick_s)
