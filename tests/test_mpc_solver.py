@@ -149,3 +149,43 @@ def test_bench_function_reports_per_solver_and_set() -> None:
     for key in ("p50_ms", "p99_ms", "success_rate", "speedup_vs_reference", "cost_gap"):
         assert np.isfinite(row[key])
     assert out["seg10"]["slsqp"]["cost_gap"] == 0.0
+
+
+def _wall_ahead_observation() -> Observation:
+    t = np.linspace(-0.2, 0.0, 21)
+    return Observation(
+        t_s=0.0,
+        x_s=np.zeros(3),
+        xd_s=np.array([0.3, 0.0, 0.0]),
+        force_t_s=t,
+        force=np.tile([4.0, 0.0, 0.0], (t.size, 1)),
+        segments=np.array([[1.0, -1.0, 1.0, 1.0]]),
+    )
+
+
+@pytest.mark.parametrize("fallback", ["brake", "plan"])
+def test_failed_solve_fallback_policy(fallback: str) -> None:
+    from dataclasses import replace
+
+    from mpcteleop.config import preset
+
+    base = preset("default")
+    params = replace(base, mpc=replace(base.mpc, fallback=fallback))  # type: ignore[arg-type]
+    mpc = MpcAssistance(params, "segments")
+    obs = _wall_ahead_observation()
+    problem = mp.build_problem(mpc.observe(obs), mpc.model, mpc.mpc, "segments")
+    starts = mpc.starts(problem, obs.t_s)
+    result = mpc.solve(problem, starts)
+    assert result.status == Status.OK
+    # A solve that missed only a force bound: its plan keeps every obstacle constraint.
+    missed_force = replace(result, status=Status.FAILED, hard_violation=0.05)
+    chosen = mpc._fallback_plan(problem, starts, missed_force)
+    brake = starts[1]
+    if fallback == "brake":
+        np.testing.assert_array_equal(chosen, brake)
+    else:
+        np.testing.assert_array_equal(chosen, result.z)
+    # A plan that breaks an obstacle constraint is never applied: with no previous plan,
+    # the brake.
+    colliding = replace(result, status=Status.FAILED, collision_violation_m=0.1)
+    np.testing.assert_array_equal(mpc._fallback_plan(problem, starts, colliding), brake)

@@ -109,6 +109,7 @@ class MpcAssistance:
         self.history_s = history_needed_s(mpc.forecast_window_s)
         self.counts: dict[str, int] = {name: 0 for name in STATUS_NAMES.values()}
         self._plan: FloatArray | None = None
+        self._plan_t = 0.0  # the solve instant of _plan [s]
         if warmup:
             self._warmup()
 
@@ -122,16 +123,20 @@ class MpcAssistance:
         self._plan = None
         self.counts = {name: 0 for name in STATUS_NAMES.values()}
 
-    def starts(self, problem: MpcProblem) -> FloatArray:
+    def starts(self, problem: MpcProblem, t_s: float | None = None) -> FloatArray:
         """Candidate starting plans (c, 2k): the free-space optimum (E14), the brake, and the
-        previous plan shifted with its last step repeated or braking (E19). The solver
-        starts from the one of lowest merit."""
+        previous plan moved to the solve instant ``t_s`` (E19): shifted by one step with its
+        last step repeated or braking when about T_s has passed (the thesis's rate), or as it
+        is when the plan is solved again within half a step (a faster solve rate). The
+        solver starts from the one of lowest merit."""
         free, brake = start_plans(problem)
         rows = [free, brake]
         if self._plan is not None and self._plan.shape == free.shape:
-            # Unshifted too: a solve less than T_s after the last one (a faster solve rate)
-            # continues the same plan.
-            rows += [shift_plan(self._plan), shift_plan(self._plan, brake[-2:]), self._plan]
+            elapsed = self.mpc.step_s if t_s is None else t_s - self._plan_t
+            if elapsed >= 0.5 * self.mpc.step_s:
+                rows += [shift_plan(self._plan), shift_plan(self._plan, brake[-2:])]
+            else:
+                rows += [self._plan]
         return np.vstack(rows)
 
     def solve(self, problem: MpcProblem, starts: FloatArray) -> SolveResult:
@@ -155,7 +160,7 @@ class MpcAssistance:
         """Solve at the observation and return the first move (4.25); see the module notes."""
         t0 = time.perf_counter()
         problem = build_problem(self.observe(obs), self.model, self.mpc, self._kind)
-        starts = self.starts(problem)
+        starts = self.starts(problem, obs.t_s)
         result = self.solve(problem, starts)
         status, z, states = result.status, result.z, result.states
         late = self.deadline_s is not None and time.perf_counter() - t0 > self.deadline_s
@@ -169,6 +174,7 @@ class MpcAssistance:
         elif status == Status.OK and problem.obstacles.shape[0] == 0:
             status = Status.INACTIVE
         self._plan = result.z if status in (Status.OK, Status.INACTIVE, Status.SOFT) else None
+        self._plan_t = obs.t_s
         return self._command(problem, z, status, states, t0)
 
     def fallback(self, obs: Observation) -> AssistCommand:
@@ -176,7 +182,7 @@ class MpcAssistance:
         the fallback of ``mpc.fallback`` without the solver's own plan."""
         t0 = time.perf_counter()
         problem = build_problem(self.observe(obs), self.model, self.mpc, self._kind)
-        starts = self.starts(problem)
+        starts = self.starts(problem, obs.t_s)
         z = self._fallback_plan(problem, starts, None)
         self._plan = None
         return self._command(problem, z, Status.FAILED, self._states(problem, z), t0)
