@@ -116,6 +116,9 @@ def test_speed_response_matches_the_closed_loop() -> None:
         def reset(self) -> None:
             return None
 
+        def warmup(self) -> None:
+            return None
+
         def step(self, obs: Observation) -> object:
             from mpcteleop.avoidance.base import AssistCommand
 

@@ -93,6 +93,9 @@ class _Probe:
     def reset(self) -> None:
         self.seen.clear()
 
+    def warmup(self) -> None:
+        return None
+
     def step(self, obs: Observation) -> AssistCommand:
         self.seen.append(obs)
         return AssistCommand(c_d=np.array([0.05, 0.0, 0.0]), status=Status.OK)

@@ -19,6 +19,9 @@ class _Fake:
     def reset(self) -> None:
         self.i = 0
 
+    def warmup(self) -> None:
+        return None
+
     def step(self, obs: Observation) -> AssistCommand:
         n = self.active[self.i]
         self.i += 1

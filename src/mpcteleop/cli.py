@@ -143,6 +143,9 @@ def _build_parser() -> argparse.ArgumentParser:
     from .lines_cli import add_lines_parser, run_lines
 
     add_lines_parser(sub).set_defaults(func=run_lines)
+    from .compile_cli import add_compile_parser
+
+    add_compile_parser(sub)
 
     from .bench_cli import add_bench_closed_loop_parser
 

@@ -6,7 +6,14 @@ never exceptions. These errors are for bad input at the edges: files, configurat
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "FormatError", "MpcteleopError", "ScenarioError"]
+__all__ = [
+    "CacheError",
+    "CacheWarning",
+    "ConfigError",
+    "FormatError",
+    "MpcteleopError",
+    "ScenarioError",
+]
 
 
 class MpcteleopError(Exception):
@@ -29,3 +36,13 @@ class FormatError(MpcteleopError, ValueError):
 
 class ScenarioError(MpcteleopError, ValueError):
     """A scenario or world cannot be built as asked (unknown name, missing start pose...)."""
+
+
+class CacheError(MpcteleopError):
+    """The compiled-code cache cannot be used as asked (``mpcteleop compile`` into a folder
+    that cannot be written); the message names the folder and the setting that chose it."""
+
+
+class CacheWarning(RuntimeWarning):
+    """The compiled-code cache falls back to another folder, or to compiling in every
+    process, because the folder asked for cannot be written."""

@@ -68,6 +68,10 @@ class Master:
         ws = self.params.workspace
         return all(abs(x) <= share * w for x, w in zip(state.x.tolist(), ws, strict=True))
 
+    def warmup(self) -> None:
+        """Compile (or load) the kernel of :meth:`step`."""
+        self.step(self.initial_state(np.zeros(3)), np.zeros(3), np.zeros(3))
+
     def step(self, state: MasterState, xd_des: FloatArray, f_hand: FloatArray) -> MasterState:
         """Advance the handle one tick under the velocity command and the hand force.
 

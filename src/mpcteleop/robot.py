@@ -112,6 +112,10 @@ class Robot:
     def initial_state(self, pose: FloatArray) -> RobotState:
         return RobotState(pose=np.asarray(pose, dtype=float).copy(), xd=np.zeros(3))
 
+    def warmup(self) -> None:
+        """Compile (or load) the kernels of :meth:`step`."""
+        self.step(self.initial_state(np.zeros(3)), 0.0, 0.0, np.array([[1.0, -1.0, 1.0, 1.0]]))
+
     def step(
         self, state: RobotState, v_des: float, omega_des: float, walls: FloatArray
     ) -> RobotState:

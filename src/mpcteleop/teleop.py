@@ -355,6 +355,11 @@ class TeleopController:
         self.gain = filter_gain(params.cutoff_rad_s, dt_s)
         self.gains = teleop_gains(params)
 
+    def warmup(self) -> None:
+        """Compile (or load) the kernels of :meth:`step`."""
+        z = np.zeros(3)
+        self.step(TeleopState.zero(), x_m=z, xd_m=z, f_m=z, x_s=z, xd_s=z, c_d=z)
+
     def step(
         self,
         state: TeleopState,

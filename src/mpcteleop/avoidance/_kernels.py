@@ -4,75 +4,40 @@ constraints, the l1 merit and the starting plans. See :mod:`.problem` for the de
 Scalar loops throughout: numba compiles array expressions and slicing slowly. _LITERALS:
 compiled callers pass flags computed at run time, never literal True/False/ints, because
 numba compiles a separate specialisation of the callee (and its callees) per literal value.
-Kernels that call jitted code of another file close over :func:`source_fingerprint`.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
-from collections.abc import Callable
-from pathlib import Path
-from types import ModuleType
 
 import numba
 import numpy as np
 
 from .._jit import jit
 from ..geometry import FloatArray
-from . import _collision as _collision_module
-from . import model as _model_module
 from ._collision import Arrays, _collision
 from .model import _rollout_kernel, _rotated_matrices, _theta_sequence, fill_general_matrices
 
-__all__ = ["N_HARD", "Pair", "source_fingerprint"]
+__all__ = ["N_HARD", "Pair"]
 
 N_HARD = 9  # hard rows per step: speed, +-turn rate, +-force (3 axes)
 Pair = tuple[float, float]
 
-PredictFn = Callable[[FloatArray, Arrays, Arrays, Arrays, bool, bool], None]
-MeritFn = Callable[..., Pair]
 
+@jit
+def _predict(z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays, iso: bool, with_jac: bool) -> None:
+    """Headings, per-step ZOH matrices and rollout (4.7); E7.
 
-def source_fingerprint(*modules: ModuleType) -> str:
-    """SHA-256 of the source files of ``modules`` (their names where a file is unreadable).
-
-    numba's cache does not notice when a jitted function from another file changes (numba
-    issue #1833); an entry point that calls one closes over this fingerprint, which numba
-    hashes into its cache key, so editing a dependency recompiles the entry point.
+    iso: the matrices by the rotation shortcut; else ws must hold them for z already
+    (:func:`fill_matrices`).
     """
-    h = hashlib.sha256()
-    for mod in modules:
-        try:
-            h.update(Path(str(mod.__file__)).read_bytes())
-        except OSError:
-            h.update(mod.__name__.encode())
-    return h.hexdigest()
-
-
-def _make_predict(fingerprint: str) -> PredictFn:
-    def predict(
-        z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays, iso: bool, with_jac: bool
-    ) -> None:
-        """Headings, per-step ZOH matrices and rollout (4.7); E7.
-
-        iso: the matrices by the rotation shortcut; else ws must hold them for z already
-        (:func:`fill_matrices`).
-        """
-        if len(fingerprint) == 0:  # keeps the dependency fingerprint in the cache key
-            return
-        Ad0, Bd0, KA, KB, cd_map = mdl[0], mdl[1], mdl[2], mdl[3], mdl[4]
-        x0, fhat = pb[0], pb[1]
-        thetas, Ads, Bds, dAds, dBds, states, jac = ws
-        _theta_sequence(x0, fhat, z, Ad0, Bd0, cd_map, thetas)
-        if iso:
-            _rotated_matrices(thetas, Ad0, Bd0, KA, KB, Ads, Bds, dAds, dBds)
-        _rollout_kernel(x0, fhat, z, Ads, Bds, dAds, dBds, cd_map, states, jac, with_jac)
-
-    return jit(predict)
-
-
-_predict = _make_predict(source_fingerprint(_model_module))
+    Ad0, Bd0, KA, KB, cd_map = mdl[0], mdl[1], mdl[2], mdl[3], mdl[4]
+    x0, fhat = pb[0], pb[1]
+    thetas, Ads, Bds, dAds, dBds, states, jac = ws
+    _theta_sequence(x0, fhat, z, Ad0, Bd0, cd_map, thetas)
+    if iso:
+        _rotated_matrices(thetas, Ad0, Bd0, KA, KB, Ads, Bds, dAds, dBds)
+    _rollout_kernel(x0, fhat, z, Ads, Bds, dAds, dBds, cd_map, states, jac, with_jac)
 
 
 @jit
@@ -221,107 +186,86 @@ def _hard(
                 rows[b + 6 + a, q] = -g
 
 
-def _make_merit(fingerprint: str) -> MeritFn:
-    def merit(
-        z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays, iso: bool, hard_vals: FloatArray,
-        maxviol: FloatArray, tol_col: float, tol_hard: float,
-    ) -> Pair:  # fmt: skip
-        """l1 merit and H: ``H + rho_col sum_i max(0, viol_i - tol_col)
-        + rho_hard max(0, hard - tol_hard)`` (E16); the tolerances are 0 for the objective,
-        a dead zone below the solver's tolerances in its line search."""
-        if len(fingerprint) == 0:  # keeps the dependency fingerprint in the cache key
-            return 0.0, 0.0
-        no, one = z.shape[0] < 0, min(z.shape[0], 1)  # runtime flags (see _LITERALS)
-        _predict(z, mdl, pb, ws, iso, no)
-        prm = pb[6]
-        grad, hblk, dummy = np.empty(z.shape[0]), np.empty((1, 3, 3)), np.empty((1, 1))
-        cost = _cost(z, mdl, pb, ws, grad, hblk, no)
-        _hard(z, mdl, pb, ws, hard_vals, dummy, no)
-        idx = np.empty(1, np.int64)
-        _collision(pb, ws, one, 0.0, hard_vals, dummy, idx, idx, maxviol, no)
-        soft, worst = 0.0, 0.0
-        for i in range(maxviol.shape[0]):
-            soft += max(0.0, maxviol[i] - tol_col)
-        for r in range(hard_vals.shape[0]):
-            worst = max(worst, hard_vals[r] - tol_hard)
-        return cost + prm[5] * soft + prm[6] * worst, cost
-
-    return jit(merit)
+@jit
+def _merit(
+    z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays, iso: bool, hard_vals: FloatArray,
+    maxviol: FloatArray, tol_col: float, tol_hard: float,
+) -> Pair:  # fmt: skip
+    """l1 merit and H: ``H + rho_col sum_i max(0, viol_i - tol_col)
+    + rho_hard max(0, hard - tol_hard)`` (E16); the tolerances are 0 for the objective,
+    a dead zone below the solver's tolerances in its line search."""
+    no, one = z.shape[0] < 0, min(z.shape[0], 1)  # runtime flags (see _LITERALS)
+    _predict(z, mdl, pb, ws, iso, no)
+    prm = pb[6]
+    grad, hblk, dummy = np.empty(z.shape[0]), np.empty((1, 3, 3)), np.empty((1, 1))
+    cost = _cost(z, mdl, pb, ws, grad, hblk, no)
+    _hard(z, mdl, pb, ws, hard_vals, dummy, no)
+    idx = np.empty(1, np.int64)
+    _collision(pb, ws, one, 0.0, hard_vals, dummy, idx, idx, maxviol, no)
+    soft, worst = 0.0, 0.0
+    for i in range(maxviol.shape[0]):
+        soft += max(0.0, maxviol[i] - tol_col)
+    for r in range(hard_vals.shape[0]):
+        worst = max(worst, hard_vals[r] - tol_hard)
+    return cost + prm[5] * soft + prm[6] * worst, cost
 
 
-_merit = _make_merit(source_fingerprint(_model_module, _collision_module))
+@jit
+def fill_general(z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays) -> None:
+    """Headings and scipy ZOH matrices of plan z into ws from compiled code (objmode); E7."""
+    _theta_sequence(pb[0], pb[1], z, mdl[0], mdl[1], mdl[4], ws[0])
+    thetas, gen, Ads, Bds, dAds, dBds = ws[0], mdl[7], ws[1], ws[2], ws[3], ws[4]
+    with numba.objmode():
+        fill_general_matrices(thetas, gen, Ads, Bds, dAds, dBds)
 
 
-def _make_fill_general(fingerprint: str) -> Callable[[FloatArray, Arrays, Arrays, Arrays], None]:
-    def fill_general(z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays) -> None:
-        """Headings and scipy ZOH matrices of plan z into ws from compiled code (objmode); E7."""
-        if len(fingerprint) == 0:  # keeps the dependency fingerprint in the cache key
-            return
-        _theta_sequence(pb[0], pb[1], z, mdl[0], mdl[1], mdl[4], ws[0])
-        thetas, gen, Ads, Bds, dAds, dBds = ws[0], mdl[7], ws[1], ws[2], ws[3], ws[4]
-        with numba.objmode():
-            fill_general_matrices(thetas, gen, Ads, Bds, dAds, dBds)
-
-    return jit(fill_general)
-
-
-fill_general = _make_fill_general(source_fingerprint(_model_module))
-
-
-def _make_starts(fingerprint: str) -> Callable[[Arrays, Arrays, FloatArray, FloatArray], None]:
-    def starts(mdl: Arrays, pb: Arrays, zf: FloatArray, zb: FloatArray) -> None:
-        """The free-space plan (E14) into zf and the brake plan into zb (see the wrappers)."""
-        if len(fingerprint) == 0:  # keeps the dependency fingerprint in the cache key
-            return
-        x0, fhat, Q, F, prm, fcon = pb[0], pb[1], pb[3], pb[4], pb[6], pb[7]
-        ff, a_inv, k = mdl[5], mdl[6], fhat.shape[0]
-        thetas = np.empty(k)
-        for q in range(2 * k):
-            zf[q], zb[q] = 0.0, 0.0
-        _theta_sequence(x0, fhat, zf, mdl[0], mdl[1], mdl[4], thetas)
-        K = np.empty((3, 2))
-        for i in range(k):
-            for brake in range(2):
-                th = x0[2] if brake == 1 else thetas[i]
-                c, s = math.cos(th), math.sin(th)
-                for col in range(2):  # K = a^-1 R(theta) ff: f_c per unit z (3.24), E3
-                    K[0, col] = a_inv[0] * (c * ff[0, col] - s * ff[1, col])
-                    K[1, col] = a_inv[1] * (s * ff[0, col] + c * ff[1, col])
-                    K[2, col] = a_inv[2] * ff[2, col]
-                fh = fhat[i]
-                nf = math.sqrt(fh[0] ** 2 + fh[1] ** 2 + fh[2] ** 2)
-                for ncol in range(2, 0, -1):  # the whole range, else the torque alone
-                    y0, y1 = 0.0, 0.0
-                    g00 = K[0, 0] ** 2 + K[1, 0] ** 2 + K[2, 0] ** 2
-                    g11 = K[0, 1] ** 2 + K[1, 1] ** 2 + K[2, 1] ** 2
-                    g01 = K[0, 0] * K[0, 1] + K[1, 0] * K[1, 1] + K[2, 0] * K[2, 1]
-                    r0 = K[0, 0] * fh[0] + K[1, 0] * fh[1] + K[2, 0] * fh[2]
-                    r1 = K[0, 1] * fh[0] + K[1, 1] * fh[1] + K[2, 1] * fh[2]
-                    det = g00 * g11 - g01 * g01
-                    if ncol == 2 and det > 1e-12 * g00 * g11:
-                        y0, y1 = (g11 * r0 - g01 * r1) / det, (g00 * r1 - g01 * r0) / det
-                    elif g11 > 0.0:
-                        y1 = r1 / g11
-                    if brake == 1:  # cancel the forecast's share of the command
-                        zb[2 * i], zb[2 * i + 1] = -y0, -y1
-                        break
-                    fd = np.empty(3)
-                    for a in range(3):
-                        fd[a] = K[a, 0] * y0 + K[a, 1] * y1
-                    nd = math.sqrt(fd[0] ** 2 + fd[1] ** 2 + fd[2] ** 2)
-                    if nd <= 1e-9 * max(nf, 1.0):
-                        break
-                    qq = (Q[0] * fd[0] ** 2 + Q[1] * fd[1] ** 2 + Q[2] * fd[2] ** 2) / nd**2
-                    lam_eff = prm[0] * (nd / nf) * nf / (nf + prm[1])
-                    scale = (lam_eff * prm[1] / (2.0 * qq)) ** (1.0 / 3.0) / nd
-                    ok = True
-                    for a in range(3):
-                        ok = ok and abs(fcon[i, a] + fd[a] * scale) <= F[a]
-                    if ok:  # meets (4.13)
-                        zf[2 * i], zf[2 * i + 1] = y0 * scale, y1 * scale
-                        break
-
-    return jit(starts)
-
-
-_starts = _make_starts(source_fingerprint(_model_module))
+@jit
+def _starts(mdl: Arrays, pb: Arrays, zf: FloatArray, zb: FloatArray) -> None:
+    """The free-space plan (E14) into zf and the brake plan into zb (see the wrappers)."""
+    x0, fhat, Q, F, prm, fcon = pb[0], pb[1], pb[3], pb[4], pb[6], pb[7]
+    ff, a_inv, k = mdl[5], mdl[6], fhat.shape[0]
+    thetas = np.empty(k)
+    for q in range(2 * k):
+        zf[q], zb[q] = 0.0, 0.0
+    _theta_sequence(x0, fhat, zf, mdl[0], mdl[1], mdl[4], thetas)
+    K = np.empty((3, 2))
+    for i in range(k):
+        for brake in range(2):
+            th = x0[2] if brake == 1 else thetas[i]
+            c, s = math.cos(th), math.sin(th)
+            for col in range(2):  # K = a^-1 R(theta) ff: f_c per unit z (3.24), E3
+                K[0, col] = a_inv[0] * (c * ff[0, col] - s * ff[1, col])
+                K[1, col] = a_inv[1] * (s * ff[0, col] + c * ff[1, col])
+                K[2, col] = a_inv[2] * ff[2, col]
+            fh = fhat[i]
+            nf = math.sqrt(fh[0] ** 2 + fh[1] ** 2 + fh[2] ** 2)
+            for ncol in range(2, 0, -1):  # the whole range, else the torque alone
+                y0, y1 = 0.0, 0.0
+                g00 = K[0, 0] ** 2 + K[1, 0] ** 2 + K[2, 0] ** 2
+                g11 = K[0, 1] ** 2 + K[1, 1] ** 2 + K[2, 1] ** 2
+                g01 = K[0, 0] * K[0, 1] + K[1, 0] * K[1, 1] + K[2, 0] * K[2, 1]
+                r0 = K[0, 0] * fh[0] + K[1, 0] * fh[1] + K[2, 0] * fh[2]
+                r1 = K[0, 1] * fh[0] + K[1, 1] * fh[1] + K[2, 1] * fh[2]
+                det = g00 * g11 - g01 * g01
+                if ncol == 2 and det > 1e-12 * g00 * g11:
+                    y0, y1 = (g11 * r0 - g01 * r1) / det, (g00 * r1 - g01 * r0) / det
+                elif g11 > 0.0:
+                    y1 = r1 / g11
+                if brake == 1:  # cancel the forecast's share of the command
+                    zb[2 * i], zb[2 * i + 1] = -y0, -y1
+                    break
+                fd = np.empty(3)
+                for a in range(3):
+                    fd[a] = K[a, 0] * y0 + K[a, 1] * y1
+                nd = math.sqrt(fd[0] ** 2 + fd[1] ** 2 + fd[2] ** 2)
+                if nd <= 1e-9 * max(nf, 1.0):
+                    break
+                qq = (Q[0] * fd[0] ** 2 + Q[1] * fd[1] ** 2 + Q[2] * fd[2] ** 2) / nd**2
+                lam_eff = prm[0] * (nd / nf) * nf / (nf + prm[1])
+                scale = (lam_eff * prm[1] / (2.0 * qq)) ** (1.0 / 3.0) / nd
+                ok = True
+                for a in range(3):
+                    ok = ok and abs(fcon[i, a] + fd[a] * scale) <= F[a]
+                if ok:  # meets (4.13)
+                    zf[2 * i], zf[2 * i + 1] = y0 * scale, y1 * scale
+                    break

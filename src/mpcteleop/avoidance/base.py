@@ -105,6 +105,10 @@ class Assistance(Protocol):
     def reset(self) -> None:
         """Forget everything learned in a previous run (warm starts, histories)."""
 
+    def warmup(self) -> None:
+        """Compile (or load from the cache) every kernel :meth:`step` calls, leaving the
+        state as it was: the loop calls it before its clock starts."""
+
     def step(self, obs: Observation) -> AssistCommand:
         """The command to hold until the next call."""
         ...
@@ -118,6 +122,9 @@ class NoAssistance:
 
     def reset(self) -> None:
         return None
+
+    def warmup(self) -> None:
+        return None  # nothing compiled
 
     def step(self, obs: Observation) -> AssistCommand:
         return AssistCommand(c_d=np.zeros(3))

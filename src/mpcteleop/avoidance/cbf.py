@@ -154,6 +154,9 @@ class CbfFilter:
     def reset(self) -> None:
         return None
 
+    def warmup(self) -> None:
+        return None  # plain numpy: nothing compiled
+
     def constraints(self, obs: Observation, u_m_s: float) -> tuple[FloatArray, FloatArray]:
         """Coefficients (k, b), each (N,), of the barrier constraints ``k c + s >= b``."""
         p = self.params

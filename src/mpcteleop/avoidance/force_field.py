@@ -155,6 +155,9 @@ class ForceField:
     def reset(self) -> None:
         return None
 
+    def warmup(self) -> None:
+        return None  # plain numpy: nothing compiled
+
     def step(self, obs: Observation) -> AssistCommand:
         """The repulsive command at the observed pose; zero where no point is within d0."""
         t0 = time.perf_counter()

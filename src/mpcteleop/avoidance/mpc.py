@@ -69,7 +69,7 @@ class MpcAssistance:
     solver : 'sqp' (production, :func:`.sqp.solve_sqp`) or 'slsqp' (reference)
     settings : SQP tuning
     deadline_s : if set, a step slower than this [s] wall time returns the brake (LATE)
-    warmup : solve a small problem at construction so that numba's first compilation (or
+    warmup : call :meth:`warmup` at construction, so that numba's first compilation (or
         cache load) does not land in a timed loop
     """
 
@@ -110,7 +110,7 @@ class MpcAssistance:
         self.counts: dict[str, int] = {name: 0 for name in STATUS_NAMES.values()}
         self._plan: FloatArray | None = None
         if warmup:
-            self._warmup()
+            self.warmup()
 
     @property
     def plan(self) -> FloatArray | None:
@@ -229,8 +229,9 @@ class MpcAssistance:
         inside = float(np.hypot(*(near - p0))) < problem.params.radius_m
         return inside and float((states[1, :2] - p0) @ (near - p0)) > 0.0
 
-    def _warmup(self) -> None:
-        """Compile (or load) the kernels on a tiny problem with one wall ahead."""
+    def warmup(self) -> None:
+        """Compile (or load) the kernels on a tiny problem with one wall ahead; the plan and
+        the counts are kept."""
         t = np.linspace(-self.history_s, 0.0, 5)
         obs = Observation(
             t_s=0.0,

@@ -36,7 +36,6 @@ from ._kernels import (
     _predict,
     _starts,
     fill_general,
-    source_fingerprint,
 )
 from .base import Observation
 from .forecast import forecast_and_bound
@@ -63,7 +62,6 @@ __all__ = [
     "objective",
     "reach_radius",
     "shift_plan",
-    "source_fingerprint",
     "start_plans",
     "violations",
 ]

@@ -31,6 +31,9 @@ class RecordingAssistance:
         self._close()
         self.inner.reset()
 
+    def warmup(self) -> None:
+        self.inner.warmup()
+
     def _close(self) -> None:
         if self._current:
             self.episodes.append(self._current)

@@ -29,7 +29,6 @@ scipy per evaluation through numba's object mode.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,12 +36,8 @@ import numpy as np
 from .._jit import jit
 from ..geometry import FloatArray
 from ..params import SolverParams
-from . import _collision as _collision_module
-from . import _kernels as _kernels_module
-from . import _qp as _qp_module
-from . import model as _model_module
 from ._collision import Arrays, IntArray, _collision, _collision_rows_at
-from ._kernels import N_HARD, _cost, _hard, _merit, _predict, fill_general, source_fingerprint
+from ._kernels import N_HARD, _cost, _hard, _merit, _predict, fill_general
 from ._qp import _clip_block, _dot, _qp_hessian, _qp_two_phase
 from .base import Status
 from .problem import MpcProblem, kernel_arrays
@@ -88,230 +83,212 @@ class SolveResult:
     states: FloatArray = field(default_factory=lambda: np.zeros((0, 6)))
 
 
-AssembleFn = Callable[..., tuple[int, float, float]]
-SqpFn = Callable[..., tuple[int, bool, int, int, float, float, float, float]]
+@jit
+def _assemble(
+    z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays, iso: bool, cfg: FloatArray,
+    Y: FloatArray, n_act: int, qp: Arrays, rb: Arrays, ri: tuple[IntArray, IntArray],
+    maxviol: FloatArray,
+) -> tuple[int, float, float]:  # fmt: skip
+    """Evaluate at z and assemble the QP; returns (collision rows, cost, merit).
 
-
-def _make_assemble(fingerprint: str) -> AssembleFn:
-    def assemble(
-        z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays, iso: bool, cfg: FloatArray,
-        Y: FloatArray, n_act: int, qp: Arrays, rb: Arrays, ri: tuple[IntArray, IntArray],
-        maxviol: FloatArray,
-    ) -> tuple[int, float, float]:  # fmt: skip
-        """Evaluate at z and assemble the QP; returns (collision rows, cost, merit).
-
-        qp = (H, g, C, b); rb = (hard values, hard rows, collision values, collision rows);
-        ri = (row step, row obstacle). Rows of C: collision, k + 1 slack bounds, hard.
-        """
-        if len(fingerprint) == 0:  # keeps the dependency fingerprint in the cache key
-            return 0, 0.0, 0.0
-        H, g, C, b = qp
-        hv, hr, cv, cr = rb
-        prm, w, k = pb[6], pb[2], pb[1].shape[0]
-        n, N = 2 * k, 3 * k + 1
-        yes = n > 0  # a run-time flag (see problem._LITERALS)
-        _predict(z, mdl, pb, ws, iso, yes)
-        grad, hblk = np.empty(n), np.empty((k, 3, 3))
-        cost = _cost(z, mdl, pb, ws, grad, hblk, yes)
-        _hard(z, mdl, pb, ws, hv, hr, yes)
-        nc = _collision(pb, ws, int(cfg[1]), cfg[2], cv, cr, ri[0], ri[1], maxviol, yes)
-        soft, worst, wmin = 0.0, 0.0, np.inf
-        for i in range(k):
-            soft += max(0.0, maxviol[i] - cfg[9])
-            wmin = min(wmin, w[i])
-        for r in range(hv.shape[0]):
-            worst = max(worst, hv[r] - cfg[10])
-        jac = ws[6]
-        He, Hc, hc = np.zeros((n, n)), np.zeros((n, n)), np.empty((3, 3))
-        for i in range(k):  # sum_i L_i^T hblk_i L_i, L_i = [e_zf; e_ztau; dtheta], exact (He)
-            for a in range(3):  # and with each block clipped (Hc)
-                for c in range(3):
-                    hc[a, c] = hblk[i, a, c]
-            _clip_block(hc, i - i, 3, cfg[3] * w[i])
-            for S, hb in ((He, hblk[i]), (Hc, hc)):
-                f, t = 2 * i, 2 * i + 1
-                S[f, f] += hb[0, 0]
-                S[f, t] += hb[0, 1]
-                S[t, f] += hb[1, 0]
-                S[t, t] += hb[1, 1]
-                for e in range(n):
-                    d = jac[i, 2, e]
-                    S[f, e] += hb[0, 2] * d
-                    S[e, f] += hb[2, 0] * d
-                    S[t, e] += hb[1, 2] * d
-                    S[e, t] += hb[2, 1] * d
-                    for p in range(n):
-                        S[p, e] += hb[2, 2] * jac[i, 2, p] * d
-        Hz = np.empty((n, n))
-        _qp_hessian(He, Hc, Y, n_act, cfg[3] * wmin, Hz)
+    qp = (H, g, C, b); rb = (hard values, hard rows, collision values, collision rows);
+    ri = (row step, row obstacle). Rows of C: collision, k + 1 slack bounds, hard.
+    """
+    H, g, C, b = qp
+    hv, hr, cv, cr = rb
+    prm, w, k = pb[6], pb[2], pb[1].shape[0]
+    n, N = 2 * k, 3 * k + 1
+    yes = n > 0  # a run-time flag (see problem._LITERALS)
+    _predict(z, mdl, pb, ws, iso, yes)
+    grad, hblk = np.empty(n), np.empty((k, 3, 3))
+    cost = _cost(z, mdl, pb, ws, grad, hblk, yes)
+    _hard(z, mdl, pb, ws, hv, hr, yes)
+    nc = _collision(pb, ws, int(cfg[1]), cfg[2], cv, cr, ri[0], ri[1], maxviol, yes)
+    soft, worst, wmin = 0.0, 0.0, np.inf
+    for i in range(k):
+        soft += max(0.0, maxviol[i] - cfg[9])
+        wmin = min(wmin, w[i])
+    for r in range(hv.shape[0]):
+        worst = max(worst, hv[r] - cfg[10])
+    jac = ws[6]
+    He, Hc, hc = np.zeros((n, n)), np.zeros((n, n)), np.empty((3, 3))
+    for i in range(k):  # sum_i L_i^T hblk_i L_i, L_i = [e_zf; e_ztau; dtheta], exact (He)
+        for a in range(3):  # and with each block clipped (Hc)
+            for c in range(3):
+                hc[a, c] = hblk[i, a, c]
+        _clip_block(hc, i - i, 3, cfg[3] * w[i])
+        for S, hb in ((He, hblk[i]), (Hc, hc)):
+            f, t = 2 * i, 2 * i + 1
+            S[f, f] += hb[0, 0]
+            S[f, t] += hb[0, 1]
+            S[t, f] += hb[1, 0]
+            S[t, t] += hb[1, 1]
+            for e in range(n):
+                d = jac[i, 2, e]
+                S[f, e] += hb[0, 2] * d
+                S[e, f] += hb[2, 0] * d
+                S[t, e] += hb[1, 2] * d
+                S[e, t] += hb[2, 1] * d
+                for p in range(n):
+                    S[p, e] += hb[2, 2] * jac[i, 2, p] * d
+    Hz = np.empty((n, n))
+    _qp_hessian(He, Hc, Y, n_act, cfg[3] * wmin, Hz)
+    for p in range(N):
+        g[p] = grad[p] if p < n else (prm[5] if p < N - 1 else prm[6])
+        for e in range(N):
+            H[p, e] = Hz[p, e] if (p < n and e < n) else (cfg[4] if p == e else 0.0)
+    for r in range(nc + k + 1 + hv.shape[0]):
         for p in range(N):
-            g[p] = grad[p] if p < n else (prm[5] if p < N - 1 else prm[6])
-            for e in range(N):
-                H[p, e] = Hz[p, e] if (p < n and e < n) else (cfg[4] if p == e else 0.0)
-        for r in range(nc + k + 1 + hv.shape[0]):
-            for p in range(N):
-                C[r, p] = 0.0
-        for r in range(nc):  # r - d + grad(r - d) dz - s_i <= 0
-            for p in range(n):
-                C[r, p] = cr[r, p]
-            C[r, n + ri[0][r]], b[r] = -1.0, -cv[r]
-        for j in range(k + 1):  # s >= 0, sigma >= 0
-            C[nc + j, n + j], b[nc + j] = -1.0, 0.0
-        for r in range(hv.shape[0]):  # h + grad h dz - sigma <= 0
-            for p in range(n):
-                C[nc + k + 1 + r, p] = hr[r, p]
-            C[nc + k + 1 + r, N - 1], b[nc + k + 1 + r] = -1.0, -hv[r]
-        return nc, cost, cost + prm[5] * soft + prm[6] * worst
-
-    return jit(assemble)
+            C[r, p] = 0.0
+    for r in range(nc):  # r - d + grad(r - d) dz - s_i <= 0
+        for p in range(n):
+            C[r, p] = cr[r, p]
+        C[r, n + ri[0][r]], b[r] = -1.0, -cv[r]
+    for j in range(k + 1):  # s >= 0, sigma >= 0
+        C[nc + j, n + j], b[nc + j] = -1.0, 0.0
+    for r in range(hv.shape[0]):  # h + grad h dz - sigma <= 0
+        for p in range(n):
+            C[nc + k + 1 + r, p] = hr[r, p]
+        C[nc + k + 1 + r, N - 1], b[nc + k + 1 + r] = -1.0, -hv[r]
+    return nc, cost, cost + prm[5] * soft + prm[6] * worst
 
 
-def _make_sqp(fingerprint: str) -> SqpFn:
-    def sqp(
-        Z0: FloatArray, mdl: Arrays, pb: Arrays, iso: bool, cfg: FloatArray, z: FloatArray,
-        hist: FloatArray, states: FloatArray,
-    ) -> tuple[int, bool, int, int, float, float, float, float]:  # fmt: skip
-        """The SQP loop from the best (by the merit) of the starting plans Z0 (c, 2k).
+@jit
+def _sqp(
+    Z0: FloatArray, mdl: Arrays, pb: Arrays, iso: bool, cfg: FloatArray, z: FloatArray,
+    hist: FloatArray, states: FloatArray,
+) -> tuple[int, bool, int, int, float, float, float, float]:  # fmt: skip
+    """The SQP loop from the best (by the merit) of the starting plans Z0 (c, 2k).
 
-        z receives the plan, states (k + 1, 6) its prediction, hist (max_iter, 5) the
-        iterations' (merit, predicted decrease, step length, QP iterations, active rows).
-        Returns (iterations, converged, QP iterations, rows, merit, cost, collision
-        violation, hard violation).
-        """
-        if len(fingerprint) == 0:  # keeps the dependency fingerprint in the cache key
-            return 0, False, 0, 0, 0.0, 0.0, 0.0, 0.0
-        prm, k = pb[6], pb[1].shape[0]
-        n, N, nh = 2 * k, 3 * k + 1, N_HARD * k
-        n_sel, armijo, tc, th = int(cfg[1]), cfg[7], cfg[9], cfg[10]
-        m_max = k * n_sel + k + 1 + nh
-        ws = (np.empty(k), np.empty((k, 6, 6)), np.empty((k, 6, 6)), np.empty((k, 6, 6)),
-              np.empty((k, 6, 6)), np.empty((k + 1, 6)), np.empty((k + 1, 6, n)))  # fmt: skip
-        H, g, C, b = np.empty((N, N)), np.empty(N), np.empty((m_max, N)), np.empty(m_max)
-        hv, hr, cv, cr = (
-            np.empty(nh),
-            np.empty((nh, n)),
-            np.empty(k * n_sel),
-            np.empty((k * n_sel, n)),
-        )
-        ri = (np.empty(k * n_sel, np.int64), np.empty(k * n_sel, np.int64))
-        rows = np.empty(m_max, np.int64)
-        x, xs, u, bs, Y = (
-            np.empty(N),
-            np.empty(N),
-            np.empty(m_max),
-            np.empty(m_max),
-            np.empty((m_max, n)),
-        )
-        hv_t, cv_t, maxviol, zt = np.empty(nh), np.empty(k * n_sel), np.empty(k), np.empty(n)
-        best = np.inf
-        for c in range(Z0.shape[0]):  # the start of lowest merit
+    z receives the plan, states (k + 1, 6) its prediction, hist (max_iter, 5) the
+    iterations' (merit, predicted decrease, step length, QP iterations, active rows).
+    Returns (iterations, converged, QP iterations, rows, merit, cost, collision
+    violation, hard violation).
+    """
+    prm, k = pb[6], pb[1].shape[0]
+    n, N, nh = 2 * k, 3 * k + 1, N_HARD * k
+    n_sel, armijo, tc, th = int(cfg[1]), cfg[7], cfg[9], cfg[10]
+    m_max = k * n_sel + k + 1 + nh
+    ws = (np.empty(k), np.empty((k, 6, 6)), np.empty((k, 6, 6)), np.empty((k, 6, 6)),
+          np.empty((k, 6, 6)), np.empty((k + 1, 6)), np.empty((k + 1, 6, n)))  # fmt: skip
+    H, g, C, b = np.empty((N, N)), np.empty(N), np.empty((m_max, N)), np.empty(m_max)
+    hv, hr, cv, cr = (
+        np.empty(nh),
+        np.empty((nh, n)),
+        np.empty(k * n_sel),
+        np.empty((k * n_sel, n)),
+    )
+    ri = (np.empty(k * n_sel, np.int64), np.empty(k * n_sel, np.int64))
+    rows = np.empty(m_max, np.int64)
+    x, xs, u, bs, Y = (
+        np.empty(N),
+        np.empty(N),
+        np.empty(m_max),
+        np.empty(m_max),
+        np.empty((m_max, n)),
+    )
+    hv_t, cv_t, maxviol, zt = np.empty(nh), np.empty(k * n_sel), np.empty(k), np.empty(n)
+    best = np.inf
+    for c in range(Z0.shape[0]):  # the start of lowest merit
+        for p in range(n):
+            zt[p] = Z0[c, p] if math.isfinite(Z0[c, p]) else 0.0
+        if not iso:
+            fill_general(zt, mdl, pb, ws)
+        phi0 = _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0]
+        if phi0 < best or c == 0:
+            best = phi0
             for p in range(n):
-                zt[p] = Z0[c, p] if math.isfinite(Z0[c, p]) else 0.0
-            if not iso:
-                fill_general(zt, mdl, pb, ws)
-            phi0 = _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0]
-            if phi0 < best or c == 0:
-                best = phi0
-                for p in range(n):
-                    z[p] = zt[p]
-        n_act, conv, qp_total, it, nc = 0, False, 0, 0, 0
-        while it < int(cfg[0]):
-            it += 1
-            if not iso:
-                fill_general(z, mdl, pb, ws)
-            nc, cost, merit = _assemble(z, mdl, pb, ws, iso, cfg, Y, n_act, (H, g, C, b),
-                                        (hv, hr, cv, cr), ri, maxviol)  # fmt: skip
-            m = nc + k + 1 + nh
-            status, qi = _qp_two_phase(H, g, C, b, nc, k, m, x, u, rows)
-            qp_total += qi
-            finite = True
-            for p in range(N):
-                finite = finite and math.isfinite(x[p])
-            if status != 0 or not finite:
-                break
-            umax, n_act = 1.0, 0
-            for j in range(m):
-                umax = max(umax, u[j])
-            for j in range(m):  # normals of the active rows (not the slack bounds)
-                if (j < nc or j >= nc + k + 1) and u[j] > 1e-9 * umax:
-                    for p in range(n):
-                        Y[n_act, p] = C[j, p]
-                    n_act += 1
-            model = cost + prm[6] * max(0.0, x[N - 1] - th)  # the merit's dead zone too
-            for p in range(n):
-                model += g[p] * x[p] + 0.5 * x[p] * _dot(H[p], x, n)
-            for i in range(k):
-                model += prm[5] * max(0.0, x[n + i] - tc)
-            pred = merit - model
-            hist[it - 1, 0], hist[it - 1, 1], hist[it - 1, 3] = merit, pred, qi
-            hist[it - 1, 4] = n_act
-            if pred <= cfg[5] * (1.0 + abs(merit)):
-                conv = True
-                break
-            for p in range(n):
-                zt[p] = z[p] + x[p]
-            alpha = 1.0
-            if not iso:
-                fill_general(zt, mdl, pb, ws)
-            ok = _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0] <= merit - armijo * pred
-            if not ok:  # second-order correction: rows shifted by their residual at z + dz
-                _collision_rows_at(pb, ws, nc, ri[0], ri[1], cv_t)
-                for r in range(m):
-                    bs[r] = b[r]
-                for r in range(nc):
-                    bs[r] = _dot(C[r], x, n) - cv_t[r]
-                for r in range(nh):
-                    bs[nc + k + 1 + r] = _dot(hr[r], x, n) - hv_t[r]
-                if _qp_two_phase(H, g, C, bs, nc, k, m, xs, u, rows)[0] == 0:
-                    for p in range(n):
-                        zt[p] = z[p] + xs[p]
-                    if not iso:
-                        fill_general(zt, mdl, pb, ws)
-                    ok = (
-                        _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0]
-                        <= merit - armijo * pred
-                    )
-            bt = 0
-            while not ok and bt < int(cfg[8]):
-                bt += 1
-                alpha *= 0.5
-                for p in range(n):
-                    zt[p] = z[p] + alpha * x[p]
-                if not iso:
-                    fill_general(zt, mdl, pb, ws)
-                ok = (
-                    _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0]
-                    <= merit - armijo * alpha * pred
-                )
-            hist[it - 1, 2] = alpha if ok else 0.0
-            if not ok:
-                break
-            step = 0.0
-            for p in range(n):
-                step = max(step, abs(zt[p] - z[p]))
                 z[p] = zt[p]
-            if step <= cfg[6]:
-                conv = True
-                break
+    n_act, conv, qp_total, it, nc = 0, False, 0, 0, 0
+    while it < int(cfg[0]):
+        it += 1
         if not iso:
             fill_general(z, mdl, pb, ws)
-        phi, cost = _merit(z, mdl, pb, ws, iso, hv_t, maxviol, 0.0, 0.0)
-        for i in range(k + 1):
-            for p in range(6):
-                states[i, p] = ws[5][i, p]
-        col, hard = 0.0, 0.0
+        nc, cost, merit = _assemble(z, mdl, pb, ws, iso, cfg, Y, n_act, (H, g, C, b),
+                                    (hv, hr, cv, cr), ri, maxviol)  # fmt: skip
+        m = nc + k + 1 + nh
+        status, qi = _qp_two_phase(H, g, C, b, nc, k, m, x, u, rows)
+        qp_total += qi
+        finite = True
+        for p in range(N):
+            finite = finite and math.isfinite(x[p])
+        if status != 0 or not finite:
+            break
+        umax, n_act = 1.0, 0
+        for j in range(m):
+            umax = max(umax, u[j])
+        for j in range(m):  # normals of the active rows (not the slack bounds)
+            if (j < nc or j >= nc + k + 1) and u[j] > 1e-9 * umax:
+                for p in range(n):
+                    Y[n_act, p] = C[j, p]
+                n_act += 1
+        model = cost + prm[6] * max(0.0, x[N - 1] - th)  # the merit's dead zone too
+        for p in range(n):
+            model += g[p] * x[p] + 0.5 * x[p] * _dot(H[p], x, n)
         for i in range(k):
-            col = max(col, maxviol[i])
-        for r in range(nh):
-            hard = max(hard, hv_t[r])
-        return it, conv, qp_total, nc + k + 1 + nh, phi, cost, col, hard
+            model += prm[5] * max(0.0, x[n + i] - tc)
+        pred = merit - model
+        hist[it - 1, 0], hist[it - 1, 1], hist[it - 1, 3] = merit, pred, qi
+        hist[it - 1, 4] = n_act
+        if pred <= cfg[5] * (1.0 + abs(merit)):
+            conv = True
+            break
+        for p in range(n):
+            zt[p] = z[p] + x[p]
+        alpha = 1.0
+        if not iso:
+            fill_general(zt, mdl, pb, ws)
+        ok = _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0] <= merit - armijo * pred
+        if not ok:  # second-order correction: rows shifted by their residual at z + dz
+            _collision_rows_at(pb, ws, nc, ri[0], ri[1], cv_t)
+            for r in range(m):
+                bs[r] = b[r]
+            for r in range(nc):
+                bs[r] = _dot(C[r], x, n) - cv_t[r]
+            for r in range(nh):
+                bs[nc + k + 1 + r] = _dot(hr[r], x, n) - hv_t[r]
+            if _qp_two_phase(H, g, C, bs, nc, k, m, xs, u, rows)[0] == 0:
+                for p in range(n):
+                    zt[p] = z[p] + xs[p]
+                if not iso:
+                    fill_general(zt, mdl, pb, ws)
+                ok = _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0] <= merit - armijo * pred
+        bt = 0
+        while not ok and bt < int(cfg[8]):
+            bt += 1
+            alpha *= 0.5
+            for p in range(n):
+                zt[p] = z[p] + alpha * x[p]
+            if not iso:
+                fill_general(zt, mdl, pb, ws)
+            ok = (
+                _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0]
+                <= merit - armijo * alpha * pred
+            )
+        hist[it - 1, 2] = alpha if ok else 0.0
+        if not ok:
+            break
+        step = 0.0
+        for p in range(n):
+            step = max(step, abs(zt[p] - z[p]))
+            z[p] = zt[p]
+        if step <= cfg[6]:
+            conv = True
+            break
+    if not iso:
+        fill_general(z, mdl, pb, ws)
+    phi, cost = _merit(z, mdl, pb, ws, iso, hv_t, maxviol, 0.0, 0.0)
+    for i in range(k + 1):
+        for p in range(6):
+            states[i, p] = ws[5][i, p]
+    col, hard = 0.0, 0.0
+    for i in range(k):
+        col = max(col, maxviol[i])
+    for r in range(nh):
+        hard = max(hard, hv_t[r])
+    return it, conv, qp_total, nc + k + 1 + nh, phi, cost, col, hard
 
-    return jit(sqp)
 
-
-_FINGERPRINT = source_fingerprint(_model_module, _collision_module, _kernels_module, _qp_module)
-_assemble = _make_assemble(_FINGERPRINT)
-_sqp = _make_sqp(_FINGERPRINT)
 History = list[tuple[float, float, float, int, int]]
 
 

@@ -239,6 +239,9 @@ class StopZones:
     def reset(self) -> None:
         return None
 
+    def warmup(self) -> None:
+        return None  # plain numpy: nothing compiled
+
     def scale(self, obs: Observation, u_m_s: float) -> tuple[float, int]:
         """Forward-speed scale s in [0, 1] and the number of points inside the zones."""
         p = self.params

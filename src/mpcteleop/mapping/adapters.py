@@ -19,6 +19,10 @@ __all__ = ["ObstacleModelAdapter", "PointsModel", "SegmentsModel", "make_obstacl
 
 
 class ObstacleModelAdapter(Protocol):
+    def warmup(self) -> None:
+        """Compile (or load) the kernels of :meth:`push`; the loop calls it before its clock
+        starts."""
+
     def push(self, sweep_points: FloatArray) -> None: ...
     def points(self) -> FloatArray: ...
     def segments(self) -> FloatArray: ...
@@ -29,6 +33,9 @@ class PointsModel:
 
     def __init__(self, params: SystemParams) -> None:
         self.memory = PointMemory(params.mapper, n_beams=len(params.sonar.units))
+
+    def warmup(self) -> None:
+        return None  # plain numpy: nothing compiled
 
     def push(self, sweep_points: FloatArray) -> None:
         self.memory.push(sweep_points)
@@ -45,6 +52,9 @@ class SegmentsModel:
 
     def __init__(self, params: SystemParams) -> None:
         self.mapper = HoughMapper(params.mapper)
+
+    def warmup(self) -> None:
+        self.mapper.warmup()
 
     def push(self, sweep_points: FloatArray) -> None:
         finite = sweep_points[np.all(np.isfinite(sweep_points), axis=1)]

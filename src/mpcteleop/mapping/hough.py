@@ -245,6 +245,18 @@ class HoughMapper:
         return self.state.nbytes()
 
     # ----------------------------------------------------------------- updates
+    def warmup(self) -> None:
+        """Compile (or load) every kernel of the updates, on a scratch extractor of the same
+        settings: points along a wall, an eviction and a re-indexing of the stack."""
+        scratch = HoughMapper(
+            self.params, max_cells=16 * self.n_theta, grid_cell_m=self.grid_cell_m,
+            clear_explained=self.clear_explained,
+        )  # fmt: skip
+        wall = np.column_stack((np.full(40, 1.0), np.linspace(-1.0, 1.0, 40)))
+        scratch.add_points(wall)
+        scratch._evict()
+        scratch._index_pending()
+
     def reset(self) -> None:
         """Forget every cell and segment."""
         self.state = HoughState.empty(self.state.cint.shape[0])

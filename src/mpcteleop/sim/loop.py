@@ -19,6 +19,10 @@ is checked before anything uses it, a command that is not finite becomes zero, a
 assistance that raises is held (the run goes on), and an assistance that needs sensing
 holds the robot while the sonar data is stale. Faults (:mod:`.faults`, ``[faults]``) are
 injected at the same places, so the guards can be tested.
+
+Every block, the obstacle model, the operator and the assistance compile (or load from the
+cache) their kernels before the wall clock starts (:func:`_warm_up`): the manifest's
+``realtime_factor`` and ``wall_time_s`` time the loop only, ``warmup_s`` the rest.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
+from typing import Protocol
 
 import numpy as np
 
@@ -42,7 +47,7 @@ from ..robot import Robot
 from ..sonar import SonarRing
 from ..teleop import TeleopController, TeleopState
 from .faults import FaultInjector
-from .operators import Operator, OperatorView, hand_force
+from .operators import Operator, OperatorView
 from .trace import Trace
 from .watchdog import Hold, Watchdog, WatchdogState
 from .world import World
@@ -136,6 +141,8 @@ def run(
     t_state = TeleopState.zero()
     s_state = ring.initial_state()
     mapper = make_obstacle_model(assist.obstacles, params)
+    blocks: list[_WarmsUp] = [teleop, master, robot, operator, assist]
+    warmup_s = _warm_up(blocks if mapper is None else [*blocks, mapper])
     assist.reset()
     faults = FaultInjector(params.faults, seed)
     watchdog = Watchdog(params.watchdog, sim.sonar_period_ticks * dt)
@@ -160,13 +167,6 @@ def run(
     pending: list[tuple[int, FloatArray]] = []
     c_d: FloatArray = np.zeros(3)
     near = segments_near(world.walls, start[:2], near_reach)
-    # Load the compiled kernels before the clock starts: the real-time factor measures the
-    # loop, not the one-off loading of machine code from the cache.
-    _ = teleop.step(
-        TeleopState.zero(), x_m=start, xd_m=start, f_m=start, x_s=start, xd_s=start, c_d=start
-    )
-    _ = master.step(m_state, start, start), robot.step(r_state, 0.0, 0.0, near)
-    hand_force(start, start, start, start, start, start, np.empty(3))
     wall_clock = time.perf_counter()
 
     for n in range(n_ticks):
@@ -278,6 +278,7 @@ def run(
         "seed": info.seed,
         "duration_s": n_ticks * dt,
         "wall_time_s": elapsed,
+        "warmup_s": warmup_s,
         "realtime_factor": (n_ticks * dt) / elapsed if elapsed > 0 else math.inf,
         "params": params_to_dict(params),
         "tick_order": ["sense", "avoid", "operate", "teleoperate", "integrate", "record"],
@@ -290,6 +291,22 @@ def run(
         },
     }
     return Trace(arrays=arrays, manifest=manifest)
+
+
+class _WarmsUp(Protocol):
+    def warmup(self) -> None: ...
+
+
+def _warm_up(blocks: list[_WarmsUp]) -> float:
+    """Compile (or load) every kernel the run calls; return the time it took [s].
+
+    Before the clock: the real-time factor measures the loop, not the one-off compilation or
+    loading of machine code (about 30 s on a cold cache).
+    """
+    t0 = time.perf_counter()
+    for block in blocks:
+        block.warmup()
+    return time.perf_counter() - t0
 
 
 def _view(

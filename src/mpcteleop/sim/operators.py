@@ -77,6 +77,10 @@ class OperatorAction:
 class Operator(Protocol):
     name: str
 
+    def warmup(self) -> None:
+        """Compile (or load) the kernels :meth:`step` calls; the loop calls it before its
+        clock starts."""
+
     def step(self, view: OperatorView) -> OperatorAction: ...
 
 
@@ -216,6 +220,9 @@ class PathOperator:
         wanted = np.array([carrot[0], carrot[1], heading])
         return np.asarray(wanted / view.scaling - view.offset)
 
+    def warmup(self) -> None:
+        hand_force(self._k, self._b, self._lim, np.zeros(3), np.zeros(3), np.zeros(3), np.empty(3))
+
     def step(self, view: OperatorView) -> OperatorAction:
         seen = self.delay.push(view.x_s)
         was_holding = self.holding
@@ -246,6 +253,9 @@ class CarelessOperator:
         self.start_heading = start_heading
         self.target = None if target is None else np.asarray(target, dtype=float)
         self.holding = False
+
+    def warmup(self) -> None:
+        return None  # nothing compiled
 
     def step(self, view: OperatorView) -> OperatorAction:
         self.holding = _index_decision(self.holding, view, self.params.index_margin)
@@ -322,6 +332,9 @@ class ReplayOperator:
     def __init__(self, times_s: FloatArray, forces: FloatArray) -> None:
         self.times_s = np.asarray(times_s, dtype=float)
         self.forces = np.asarray(forces, dtype=float)
+
+    def warmup(self) -> None:
+        return None  # nothing compiled
 
     def step(self, view: OperatorView) -> OperatorAction:
         t = view.t_s
