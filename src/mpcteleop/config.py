@@ -119,7 +119,9 @@ def _build(cls: type[T], data: Mapping[str, Any], prefix: str) -> T:
     try:
         return cls(**kwargs)
     except ConfigError as exc:
-        raise ConfigError(f"{prefix or cls.__name__}: {exc}") from None
+        # The fields' messages start with the field name: prefixing the group makes the
+        # dotted key of the file ("mpc.horizon_steps must be ...").
+        raise ConfigError(f"{prefix}.{exc}" if prefix else f"{cls.__name__}: {exc}") from None
 
 
 def params_from_mapping(data: Mapping[str, Any], base: SystemParams | None = None) -> SystemParams:

@@ -16,6 +16,11 @@ from typing import Literal
 from .errors import ConfigError
 
 __all__ = [
+    "MAX_HORIZON_STEPS",
+    "MAX_LATENCY_S",
+    "MAX_RUN_DURATION_S",
+    "MAX_TICK_S",
+    "MIN_TICK_S",
     "FaultParams",
     "MapperParams",
     "MasterParams",
@@ -46,6 +51,28 @@ P3DX_FRONT_SONARS: tuple[Vec3, ...] = (
 )
 
 
+# Physical limits, stated once. A value outside them is not a different experiment but a
+# run that cannot be simulated or means nothing, so construction rejects it.
+
+# One day bounds a run: longer than any teleoperation session. The loop preallocates its
+# trace at about 200 bytes per tick, so a day at the thesis's 1 kHz is already ~17 GB, and
+# 1e9 s asked numpy for 7 TiB before failing.
+MAX_RUN_DURATION_S = 86_400.0
+# The tick: 10 us is 100 times finer than the thesis's 1 ms, enough to check convergence;
+# finer only multiplies the trace's memory. 0.1 s (10 Hz) is the coarsest tick that still
+# samples an operator's hand (voluntary motion reaches about 5 Hz) and fits twice in the
+# MPC's 0.2 s step; coarser, it is not the 1 kHz haptic loop of (3.13)-(3.21) being simulated.
+MIN_TICK_S = 1e-5
+MAX_TICK_S = 0.1
+# The MPC horizon: the dense QP grows as (2 N)^2 and a solve as N^3; 50 steps of 0.2 s look
+# 10 s ahead, far beyond what the 1.7 m sonars show at 1 m/s. 10,000 raised MemoryError.
+MAX_HORIZON_STEPS = 50
+# Solver latency: the thesis's plan covers its horizon, 5 x 0.2 s = 1 s; a command applied
+# later than that acts on a prediction the robot has already driven through, and a latency
+# as long as the run never applies any (1e9 s silently turned the assistance off).
+MAX_LATENCY_S = 1.0
+
+
 def _positive(name: str, value: float) -> None:
     if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
         raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
@@ -61,6 +88,11 @@ def _vec3(name: str, value: Vec3, *, positive: bool = True) -> None:
         raise ConfigError(f"{name} must be a list of 3 numbers, got {value!r}")
     for i, v in enumerate(value):
         (_positive if positive else _non_negative)(f"{name}[{i}]", v)
+
+
+def _in_range(name: str, value: float, lo: float, hi: float, unit: str) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and lo <= value <= hi):
+        raise ConfigError(f"{name} must be in [{lo:g}, {hi:g}] {unit}, got {value!r}")
 
 
 def _choice(name: str, value: str, choices: tuple[str, ...]) -> None:
@@ -182,6 +214,9 @@ class SonarParams:
         for i, unit in enumerate(self.units):
             if not (isinstance(unit, tuple) and len(unit) == 3):
                 raise ConfigError(f"units[{i}] must be [x_m, y_m, heading_deg], got {unit!r}")
+            # A NaN heading or position casts no ray that can hit a wall: the robot is blind.
+            if not all(isinstance(v, int | float) and math.isfinite(v) for v in unit):
+                raise ConfigError(f"units[{i}] must be 3 finite numbers, got {unit!r}")
         _positive("max_range_m", self.max_range_m)
         _non_negative("beam_width_deg", self.beam_width_deg)
         if not (isinstance(self.rays_per_beam, int) and self.rays_per_beam >= 1):
@@ -258,8 +293,11 @@ class MpcParams:
     fallback: Literal["brake", "plan"] = "brake"
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.horizon_steps, int) and self.horizon_steps >= 1):
-            raise ConfigError(f"horizon_steps must be an integer >= 1, got {self.horizon_steps!r}")
+        n = self.horizon_steps
+        if not (isinstance(n, int) and 1 <= n <= MAX_HORIZON_STEPS):
+            raise ConfigError(
+                f"horizon_steps must be an integer in [1, {MAX_HORIZON_STEPS}], got {n!r}"
+            )
         if len(self.step_weights) != self.horizon_steps:
             raise ConfigError(
                 f"step_weights must have horizon_steps={self.horizon_steps} entries, "
@@ -279,7 +317,7 @@ class MpcParams:
             _positive(name, getattr(self, name))
         _vec3("force_weight", self.force_weight)
         _vec3("force_threshold", self.force_threshold)
-        _non_negative("latency_s", self.latency_s)
+        _in_range("latency_s", self.latency_s, 0.0, MAX_LATENCY_S, "s")
         _choice("forecast", self.forecast, ("linear", "hold"))
         _choice("distance", self.distance, ("exact", "thesis"))
         _choice("unseen", self.unseen, ("free", "occupied"))
@@ -331,7 +369,7 @@ class SimParams:
     operator_period_ticks: int = 10
 
     def __post_init__(self) -> None:
-        _positive("tick_s", self.tick_s)
+        _in_range("tick_s", self.tick_s, MIN_TICK_S, MAX_TICK_S, "s")
         for name in ("sonar_period_ticks", "solve_period_ticks", "operator_period_ticks"):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
