@@ -127,7 +127,9 @@ def test_sequential_sonar_fires_eight_times_as_often() -> None:
 def test_empty_world_metrics_are_finite() -> None:
     trace = simulate(RunSpec(scenario="empty", operator="path", duration_s=3.0), SystemParams())
     m = run_metrics(trace)
-    assert (m["collisions"] == 0 and math.isinf(m["min_clearance_m"])) or m["min_clearance_m"] > 0
+    # No wall, no clearance to measure: null in metrics.json, never Infinity.
+    assert m["collisions"] == 0 and m["min_clearance_m"] is None
+    assert all(math.isfinite(v) for v in m.values() if isinstance(v, float))
 
 
 def test_stop_when_ends_the_run_at_the_first_check_after_it_holds() -> None:

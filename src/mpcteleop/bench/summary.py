@@ -13,7 +13,6 @@ over the runs in which |f_c| exceeded the metrics threshold at all.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,6 +20,8 @@ from typing import Any
 
 import numpy as np
 from scipy import stats
+
+from ..outputs import json_text, write_text_atomic
 
 __all__ = ["MEANS", "RATES", "summarize", "t_interval", "wilson_interval", "write_summary"]
 
@@ -270,7 +271,7 @@ def write_summary(
     """Write ``summary.json``, ``summary.md`` and ``summary.png`` into ``out``; return it."""
     out_dir = Path(out)
     summary = summarize(records, methods)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    (out_dir / "summary.md").write_text(summary_markdown(summary), encoding="utf-8")
+    write_text_atomic(out_dir / "summary.json", json_text(summary))
+    write_text_atomic(out_dir / "summary.md", summary_markdown(summary))
     _plot(summary, out_dir / "summary.png")
     return summary

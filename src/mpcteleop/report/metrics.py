@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -41,8 +42,18 @@ def _rising_edges(flag: np.ndarray) -> int:
     return int(np.count_nonzero(f[1:] & ~f[:-1]) + (1 if f.size and f[0] else 0))
 
 
+def _number(value: Any) -> float:
+    """A manifest number as a float; NaN where it is absent or null (a saved manifest holds
+    null for what was not finite)."""
+    return float("nan") if value is None else float(value)
+
+
 def run_metrics(trace: Trace) -> dict[str, Any]:
-    """The metrics of one run; see the README for each key's meaning and unit."""
+    """The metrics of one run; see the README for each key's meaning and unit.
+
+    A metric that has no finite value is None (JSON ``null``): ``min_clearance_m`` in a
+    world without walls, ``realtime_factor`` when the loop took no measurable time.
+    """
     m = trace.manifest
     dt = trace.dt_s
     collision = trace["collision"].astype(bool)
@@ -66,7 +77,7 @@ def run_metrics(trace: Trace) -> dict[str, Any]:
         "path_length_m": float(np.hypot(*np.diff(xy, axis=0).T).sum()),
         "duration_s": float(m.get("duration_s", len(trace["t"]) * dt)),
         "tracking_rms_m": float(np.sqrt(np.mean(track[free] ** 2))) if free.any() else 0.0,
-        "realtime_factor": float(m.get("realtime_factor", float("nan"))),
+        "realtime_factor": _number(m.get("realtime_factor")),
         "max_lateral_velocity_m_s": float(np.max(np.abs(lateral_velocity(trace)))),
         "f_c_mean_n": float(f_c_norm.mean()),
         "f_c_p95_n": float(np.percentile(f_c_norm, 95)),
@@ -82,4 +93,4 @@ def run_metrics(trace: Trace) -> dict[str, Any]:
             float(trace["mpc_active_constraints"].mean()) if solve_ms.size else 0.0
         ),
     }
-    return out
+    return {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in out.items()}

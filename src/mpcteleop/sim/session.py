@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-import json
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,8 +13,9 @@ import numpy as np
 
 from ..avoidance.base import Assistance
 from ..avoidance.registry import make_assist
-from ..errors import ScenarioError
-from ..params import OperatorParams, SystemParams
+from ..errors import ConfigError, ScenarioError
+from ..outputs import json_text
+from ..params import MAX_RUN_DURATION_S, OperatorParams, SystemParams
 from ..report.metrics import run_metrics
 from ..report.plots import plot_run
 from .loop import RunInfo, run
@@ -23,7 +24,15 @@ from .scenarios import get_scenario
 from .trace import Trace
 from .world import World, load_world
 
-__all__ = ["RunSpec", "make_operator", "resolve_world", "simulate", "write_run"]
+__all__ = [
+    "RunSpec",
+    "check_duration",
+    "check_seed",
+    "make_operator",
+    "resolve_world",
+    "simulate",
+    "write_run",
+]
 
 
 @dataclass(frozen=True)
@@ -37,6 +46,39 @@ class RunSpec:
     operator: str = "path"  # path | careless | replay:FILE
     duration_s: float | None = None
     seed: int = 0
+
+
+def check_duration(
+    duration_s: float, params: SystemParams, name: str = "duration_s", assisted: bool = True
+) -> None:
+    """Reject a run duration that cannot be simulated or would mean nothing.
+
+    A run lasts at least one tick and at most :data:`~mpcteleop.params.MAX_RUN_DURATION_S`;
+    an assisted run must outlast the solver latency, or no command ever applies.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``name`` (``--duration`` at the command line) and the value.
+    """
+    tick = params.sim.tick_s
+    if not (math.isfinite(duration_s) and tick <= duration_s <= MAX_RUN_DURATION_S):
+        raise ConfigError(
+            f"{name} {duration_s:g}: a run lasts from one tick (sim.tick_s = {tick:g} s) "
+            f"to a day ({MAX_RUN_DURATION_S:g} s)"
+        )
+    latency = params.mpc.latency_s
+    if assisted and latency >= duration_s:
+        raise ConfigError(
+            f"{name} {duration_s:g}: an assisted run must outlast the solver latency "
+            f"(mpc.latency_s = {latency:g} s), or the assistance never acts"
+        )
+
+
+def check_seed(seed: int, name: str = "seed") -> None:
+    """Reject a seed numpy cannot use: seeds are non-negative integers."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"{name} {seed!r}: must be a non-negative integer")
 
 
 def resolve_world(spec: RunSpec) -> tuple[World, float, str]:
@@ -55,6 +97,8 @@ def _resolve(spec: RunSpec) -> tuple[World, float, str, OperatorParams | None]:
         world = load_world(str(spec.world_file))
         duration, label, operator = 30.0, world.name, None
     if spec.start is not None:
+        if not all(math.isfinite(v) for v in spec.start):
+            raise ScenarioError(f"start pose {spec.start}: every entry must be finite")
         world = world.with_start(np.asarray(spec.start, dtype=float))
     if world.start is None:
         raise ScenarioError(
@@ -96,20 +140,26 @@ def simulate(
     A scenario's own operator model replaces ``params.operator``; ``assist_override`` runs
     a ready-made assistance instead of building ``spec.assist`` (to wrap or instrument one).
     """
+    check_seed(spec.seed)
     world, default_duration, label, operator_params = _resolve(spec)
+    duration = spec.duration_s if spec.duration_s is not None else default_duration
+    check_duration(duration, params, assisted=spec.assist != "none")
     if operator_params is not None:
         params = dataclasses.replace(params, operator=operator_params)
     operator = make_operator(spec.operator, world, params)
     assist = assist_override if assist_override is not None else make_assist(spec.assist, params)
-    duration = spec.duration_s if spec.duration_s is not None else default_duration
     info = RunInfo(scenario=label, assist=spec.assist, operator=spec.operator, seed=spec.seed)
     return run(world, params, assist, operator, duration, spec.seed, info=info, progress=progress)
 
 
 def write_run(trace: Trace, out: str | Path) -> dict[str, Any]:
-    """Write trace.npz, manifest.json, metrics.json and run.png into ``out``; return metrics."""
+    """Write trace.npz, manifest.json, metrics.json and run.png into ``out``; return metrics.
+
+    The files are written in place: to replace a run whole or not at all, write into the
+    folder :func:`mpcteleop.outputs.output_dir` yields.
+    """
     out_dir = trace.save(out)
     metrics = run_metrics(trace)
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    (out_dir / "metrics.json").write_text(json_text(metrics), encoding="utf-8")
     plot_run(trace, out_dir / "run.png")
     return metrics

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import FormatError
+from ..outputs import json_text
 
 __all__ = ["Trace"]
 
@@ -54,7 +55,7 @@ class Trace:
         out = Path(directory)
         out.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(out / "trace.npz", allow_pickle=False, **self.arrays)
-        (out / "manifest.json").write_text(json.dumps(self.manifest, indent=2) + "\n")
+        (out / "manifest.json").write_text(json_text(self.manifest), encoding="utf-8")
         return out
 
     @classmethod
