@@ -84,14 +84,12 @@ def test_carmen_log_in_process(tmp_path: Path) -> None:
     f = tmp_path / "wall.log"
     f.write_text("\n".join(lines) + "\n")
     for extra in ([], ["--sonar-like"]):
-        assert cli_main(["lines", str(f), "--out", str(tmp_path / "c"), "--no-plot", *extra]) == 0
+        out = ["--out", str(tmp_path / "c"), "--force"]  # replaces the previous extraction
+        assert cli_main(["lines", str(f), *out, "--no-plot", *extra]) == 0
         segs = json.loads((tmp_path / "c" / "segments.json").read_text())
         assert segs
         assert all(math.isclose(s["y1"], 1.0, abs_tol=0.01) for s in segs)
-    assert (
-        cli_main(["lines", str(f), "--out", str(tmp_path / "c"), "--max-scans", "3", "--no-plot"])
-        == 0
-    )
+    assert cli_main(["lines", str(f), *out, "--max-scans", "3", "--no-plot"]) == 0
     assert json.loads((tmp_path / "c" / "metrics.json").read_text())["frames"] == 3
 
 

@@ -15,6 +15,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .cli_args import (
+    add_params_options,
+    finite_float,
+    non_negative_int,
+    params_from_args,
+    positive_int,
+    share,
+)
 from .errors import ConfigError
 
 __all__ = ["add_bench_closed_loop_parser", "default_maps", "run_bench_closed_loop"]
@@ -45,7 +53,9 @@ def add_bench_closed_loop_parser(subparsers: Any) -> argparse.ArgumentParser:
             "OUT/summary.json, summary.md and summary.png are written."
         ),
     )
-    p.add_argument("--runs", type=int, required=True, help="number of cases (each run per method)")
+    p.add_argument(
+        "--runs", type=positive_int, required=True, help="number of cases (each run per method)"
+    )
     p.add_argument(
         "--methods",
         type=_csv,
@@ -63,21 +73,25 @@ def add_bench_closed_loop_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--fault-share",
-        type=float,
+        type=share,
         default=0.0,
         help="share of cases that carry one injected fault (sonar stop, dropouts, solver "
         "failures, NaN or silent hand force); default 0",
     )
-    p.add_argument("--workers", type=int, default=2, help="local processes (0: in-process)")
+    p.add_argument(
+        "--workers", type=non_negative_int, default=2, help="local processes (0: in-process)"
+    )
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786): run there")
     p.add_argument("--out", default="out/bench", help="output folder (default out/bench)")
     p.add_argument(
         "--split", default="heldout", choices=("train", "heldout"), help="seed range of cases"
     )
-    p.add_argument("--seed", type=int, default=0, help="first case seed within the split")
+    p.add_argument(
+        "--seed", type=non_negative_int, default=0, help="first case seed within the split"
+    )
     p.add_argument(
         "--duration",
-        type=float,
+        type=finite_float,
         default=None,
         help="simulated time per run [s] (default: 15 s + path length / 0.2 m/s per case); "
         "a run ends once the goal is reached",
@@ -91,10 +105,7 @@ def add_bench_closed_loop_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--maps", nargs="*", help="MobileSim .map files or folders (default: the shared data)"
     )
-    p.add_argument("--params", help="a TOML or YAML parameter file overriding the preset")
-    p.add_argument(
-        "--preset", default="default", help="preset of methods without @PRESET (default default)"
-    )
+    add_params_options(p, preset_help="preset of methods without @PRESET")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run_bench_closed_loop)
     return p
@@ -121,16 +132,12 @@ def run_bench_closed_loop(args: argparse.Namespace) -> int:
     from .bench.closed_loop import SweepConfig, run_sweep, split_method
     from .bench.executors import make_executor
     from .bench.summary import summary_markdown, write_summary
-    from .config import load_params, preset
     from .params import SystemParams
     from .presets import LEVERS
     from .sim.generator import KINDS
+    from .sim.session import check_duration
 
-    def params_of(preset_name: str) -> SystemParams:
-        base = preset(preset_name)
-        return load_params(args.params, base) if args.params else base
-
-    params = params_of(args.preset)
+    params = params_from_args(args)
     methods = list(args.methods)
     for name in dict.fromkeys(args.ablation):
         if not name.startswith("mpc-"):
@@ -142,7 +149,11 @@ def run_bench_closed_loop(args: argparse.Namespace) -> int:
         if name not in ASSISTS:
             raise ConfigError(f"--methods: unknown method {name!r}; known: {', '.join(ASSISTS)}")
         if preset_name is not None:
-            method_params[m] = params_of(preset_name)
+            method_params[m] = params_from_args(args, preset_name)
+        if args.duration is not None:
+            check_duration(
+                args.duration, method_params.get(m, params), "--duration", name != "none"
+            )
         try:
             make_assist(name, method_params.get(m, params))
         except ImportError as exc:
@@ -157,8 +168,6 @@ def run_bench_closed_loop(args: argparse.Namespace) -> int:
         print("bench: no .map files found, world kind 'map' dropped", file=sys.stderr)
     if not kinds:
         raise ConfigError("no world kinds left to draw from")
-    if args.workers < 0:
-        raise ConfigError(f"--workers must be >= 0, got {args.workers}")
     config = SweepConfig(
         runs=args.runs,
         methods=tuple(methods),

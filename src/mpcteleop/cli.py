@@ -6,32 +6,25 @@ Exit codes: 0 success, 2 bad input (a file, a parameter, a name), 1 anything une
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 from tqdm import tqdm
 
-from .config import load_params, preset
+from .cli_args import (
+    add_force_option,
+    add_params_options,
+    finite_float,
+    non_negative_int,
+    params_from_args,
+    start_pose,
+)
 from .errors import MpcteleopError
-from .params import SystemParams
+from .outputs import output_dir
 
 __all__ = ["main"]
-
-
-def _parse_start(text: str) -> tuple[float, float, float]:
-    try:
-        x, y, theta_deg = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--start wants X,Y,THETA_DEG (metres, metres, degrees), got {text!r}"
-        ) from None
-    return (x, y, math.radians(theta_deg))
-
-
-def _params(args: argparse.Namespace) -> SystemParams:
-    base = preset(args.preset)
-    return load_params(args.params, base) if args.params else base
 
 
 def _progress_bar(label: str, enabled: bool) -> tuple[tqdm | None, object]:
@@ -46,8 +39,13 @@ def _progress_bar(label: str, enabled: bool) -> tuple[tqdm | None, object]:
     return bar, update
 
 
+def _fmt(value: Any, digits: int) -> str:
+    """A metric for the summary line; null metrics (no wall in the world...) read n/a."""
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .sim.session import RunSpec, simulate, write_run
+    from .sim.session import RunSpec, check_duration, simulate, write_run
 
     spec = RunSpec(
         scenario=args.scenario,
@@ -58,18 +56,21 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         duration_s=args.duration,
         seed=args.seed,
     )
-    params = _params(args)
-    bar, update = _progress_bar("simulate", not args.quiet)
-    trace = simulate(spec, params, progress=update)  # type: ignore[arg-type]
-    if bar is not None:
-        bar.close()
-    metrics = write_run(trace, args.out)
+    params = params_from_args(args)
+    if args.duration is not None:
+        check_duration(args.duration, params, "--duration", assisted=args.assist != "none")
+    with output_dir(args.out, option="--out", force=args.force, marker="manifest.json") as tmp:
+        bar, update = _progress_bar("simulate", not args.quiet)
+        trace = simulate(spec, params, progress=update)  # type: ignore[arg-type]
+        if bar is not None:
+            bar.close()
+        metrics = write_run(trace, tmp)
     print(
         f"{metrics['scenario']}: assist={metrics['assist']} operator={metrics['operator']} "
         f"seed={metrics['seed']} collisions={metrics['collisions']} "
-        f"min_clearance={metrics['min_clearance_m']:.3f} m "
-        f"tracking_rms={metrics['tracking_rms_m']:.4f} m "
-        f"realtime_factor={metrics['realtime_factor']:.1f}"
+        f"min_clearance={_fmt(metrics['min_clearance_m'], 3)} m "
+        f"tracking_rms={_fmt(metrics['tracking_rms_m'], 4)} m "
+        f"realtime_factor={_fmt(metrics['realtime_factor'], 1)}"
     )
     print(f"wrote {args.out}/trace.npz, manifest.json, metrics.json, run.png")
     return 0
@@ -91,7 +92,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         if share >= 1.0:
             bar.close()
 
-    report = reproduce(args.out, _params(args), quick=args.quick, seed=args.seed, progress=progress)
+    params = params_from_args(args)
+    with output_dir(
+        args.out, option="--out", force=args.force, marker="report.md", what="a report"
+    ) as tmp:
+        reproduce(tmp, params, quick=args.quick, seed=args.seed, progress=progress)
+    report = Path(args.out) / "report.md"
     print(f"wrote {report} and {report.with_suffix('.html')}")
     return 0
 
@@ -117,23 +123,23 @@ def _build_parser() -> argparse.ArgumentParser:
     where = sim.add_mutually_exclusive_group(required=True)
     where.add_argument("--scenario", help="a built-in scenario (see `mpcteleop scenarios`)")
     where.add_argument("--world", help="a world file: .yaml/.yml/.json or a MobileSim .map")
-    sim.add_argument("--start", type=_parse_start, help="start pose X,Y,THETA_DEG [m, m, deg]")
+    sim.add_argument("--start", type=start_pose, help="start pose X,Y,THETA_DEG [m, m, deg]")
     sim.add_argument("--assist", default="none", choices=sorted(ASSISTS))
     sim.add_argument("--operator", default="path", help="path | careless | replay:FILE.csv")
-    sim.add_argument("--duration", type=float, help="simulated time [s] (scenario default)")
-    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--duration", type=finite_float, help="simulated time [s] (scenario default)")
+    sim.add_argument("--seed", type=non_negative_int, default=0)
     sim.add_argument("--out", default="out/run", help="output folder (default out/run)")
-    sim.add_argument("--params", help="a TOML or YAML parameter file overriding the preset")
-    sim.add_argument("--preset", default="thesis", help="parameter preset (default thesis)")
+    add_force_option(sim, "run folder at --out")
+    add_params_options(sim)
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=_cmd_simulate)
 
     rep = sub.add_parser("reproduce", help="reproduce the experiments of chapter 6 and report")
     rep.add_argument("--out", default="out/reproduce", help="output folder")
+    add_force_option(rep, "report folder at --out")
     rep.add_argument("--quick", action="store_true", help="shorter runs (for CI)")
-    rep.add_argument("--seed", type=int, default=1)
-    rep.add_argument("--params", help="a TOML or YAML parameter file overriding the preset")
-    rep.add_argument("--preset", default="thesis", help="parameter preset (default thesis)")
+    rep.add_argument("--seed", type=non_negative_int, default=1)
+    add_params_options(rep, default="thesis")  # reproduce is the thesis, by definition
     rep.add_argument("--quiet", action="store_true", help="no progress bars")
     rep.set_defaults(func=_cmd_reproduce)
 
@@ -164,6 +170,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MpcteleopError as exc:
         print(f"mpcteleop: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # the machine, not the input: a full disk, a vanished folder
+        print(f"mpcteleop: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("mpcteleop: interrupted", file=sys.stderr)
         return 130

@@ -20,7 +20,6 @@ frame's points already within 5 cm of the segments found before it; see
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -28,13 +27,32 @@ from typing import Any
 
 import numpy as np
 
+from .cli_args import add_force_option, add_params_options, params_from_args, positive_int
 from .errors import FormatError
 from .geometry import FloatArray
+from .outputs import json_text, output_dir
 from .params import MapperParams
 
-__all__ = ["add_lines_parser", "run_lines"]
+__all__ = ["MIN_LINE_STEP_M", "add_lines_parser", "run_lines"]
 
 _CONSISTENCY_FRAMES = 200  # frames sampled for the online consistency
+# MobileSim maps are written in whole millimetres, so samples closer than 1 mm add nothing
+# the map holds (and the Hough cells are 4 cm); 1e-7 m would ask for 10^7 points per metre.
+MIN_LINE_STEP_M = 0.001
+
+
+def _line_step(text: str) -> float:
+    """``--line-step``: a finite sampling step of at least :data:`MIN_LINE_STEP_M` [m]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of metres, got {text!r}") from None
+    if not (np.isfinite(value) and value >= MIN_LINE_STEP_M):
+        raise argparse.ArgumentTypeError(
+            f"must be a finite step of at least {MIN_LINE_STEP_M} m (the 1 mm resolution "
+            f"of a MobileSim map), got {text!r}"
+        )
+    return value
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
@@ -43,13 +61,16 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     add("--sonar-like", action="store_true",
         help="CARMEN logs: keep the beams nearest the 8 sonar headings, cut at 1.7 m")  # fmt: skip
     add("--out", type=Path, default=Path("lines_out"), help="output folder (default: lines_out)")
-    add("--max-scans", type=int, default=None, metavar="N",
+    add_force_option(p, "output folder at --out")
+    add("--max-scans", type=positive_int, default=None, metavar="N",
         help="use only the first N scans or sweeps")  # fmt: skip
     add("--clear-explained", action="store_true",
         help="also clear the cells a new segment explains (not the thesis's rule)")  # fmt: skip
-    add("--line-step", type=float, default=0.02, metavar="M",
-        help="sampling step along LINES of a map without DATA [m] (default 0.02)")  # fmt: skip
+    add("--line-step", type=_line_step, default=0.02, metavar="M",
+        help="sampling step along LINES of a map without DATA [m] (default 0.02, "
+             f"at least {MIN_LINE_STEP_M})")  # fmt: skip
     add("--no-plot", action="store_true", help="do not write segments.png")
+    add_params_options(p)  # the mapper's settings are [mapper]
 
 
 def add_lines_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -140,17 +161,37 @@ def _plot(out: Path, pts: FloatArray, segs: FloatArray, walls: FloatArray | None
 
 def run_lines(args: argparse.Namespace) -> int:
     """Run ``mpcteleop lines`` with parsed arguments; returns the exit status."""
+    params = params_from_args(args)
+    with output_dir(
+        args.out, option="--out", force=args.force, marker="segments.json", what="segments"
+    ) as tmp:
+        frames, walls, label = _load(args)
+        segs, metrics = _extract(frames, walls, label, args, params.mapper)
+        rows = [dict(zip(("x1", "y1", "x2", "y2"), map(float, s), strict=True)) for s in segs]
+        (tmp / "segments.json").write_text(json_text(rows, indent=1), encoding="utf-8")
+        (tmp / "metrics.json").write_text(json_text(metrics, indent=1), encoding="utf-8")
+        if not args.no_plot:
+            pts = frames.reshape(-1, 2)
+            _plot(tmp / "segments.png", pts[np.isfinite(pts).all(axis=1)], segs, walls)
+    for key, value in metrics.items():
+        print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
+    return 0
+
+
+def _extract(
+    frames: FloatArray,
+    walls: FloatArray | None,
+    label: str,
+    args: argparse.Namespace,
+    mapper_params: MapperParams,
+) -> tuple[FloatArray, dict[str, Any]]:
+    """Feed the frames to the extractor; the segments (L, 4) and the metrics."""
     from tqdm import tqdm
 
     from .mapping.hough import HoughMapper
     from .report.segment_quality import consistency, evaluate_against_walls
 
-    try:
-        frames, walls, label = _load(args)
-    except FormatError as exc:
-        print(f"mpcteleop lines: {exc}", file=sys.stderr)
-        return 2
-    mapper = HoughMapper(MapperParams(), clear_explained=args.clear_explained)
+    mapper = HoughMapper(mapper_params, clear_explained=args.clear_explained)
     stride = max(1, frames.shape[0] // _CONSISTENCY_FRAMES)
     hits = total = 0
     t_map = 0.0
@@ -185,17 +226,4 @@ def run_lines(args: argparse.Namespace) -> int:
     if walls is not None:
         q = evaluate_against_walls(segs, walls, pts)
         metrics.update({k: v for k, v in q.to_dict().items() if k != "n_segments"})
-    out: Path = args.out
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        rows = [dict(zip(("x1", "y1", "x2", "y2"), map(float, s), strict=True)) for s in segs]
-        (out / "segments.json").write_text(json.dumps(rows, indent=1) + "\n")
-        (out / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
-        if not args.no_plot:
-            _plot(out / "segments.png", pts, segs, walls)
-    except OSError as exc:
-        print(f"mpcteleop lines: {out}: cannot write: {exc.strerror}", file=sys.stderr)
-        return 2
-    for key, value in metrics.items():
-        print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
-    return 0
+    return segs, metrics

@@ -10,11 +10,20 @@ problems recorded from closed-loop runs of the built-in scenarios near walls
 from __future__ import annotations
 
 import argparse
-import json
+import contextlib
 import sys
 from pathlib import Path
 from typing import Any, Literal
 
+from .cli_args import (
+    add_force_option,
+    add_params_options,
+    non_negative_int,
+    params_from_args,
+    positive_int,
+)
+from .errors import ConfigError
+from .outputs import json_text, output_file
 from .params import SystemParams
 
 __all__ = ["add_bench_solver_parser", "run_bench_solver", "solver_table"]
@@ -26,6 +35,7 @@ _RECORD = {
 
 
 def add_bench_solver_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``solver`` command to ``subparsers`` (of a ``bench`` parser)."""
     p: argparse.ArgumentParser = subparsers.add_parser(
         "solver", help="time the MPC solvers against SLSQP on the same problems"
     )
@@ -35,10 +45,12 @@ def add_bench_solver_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="synthetic sets and recorded ones (rec-segments, rec-points)",
     )
     p.add_argument("--solvers", default="sqp,slsqp", help="the last one is the reference")
-    p.add_argument("--episodes", type=int, default=20, help="episodes per synthetic set")
-    p.add_argument("--steps", type=int, default=8, help="consecutive solves per episode")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--episodes", type=positive_int, default=20, help="episodes per synthetic set")
+    p.add_argument("--steps", type=positive_int, default=8, help="consecutive solves per episode")
+    p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--json", type=Path, help="write the results to this file")
+    add_force_option(p, "file at --json")
+    add_params_options(p)
     p.set_defaults(func=run_bench_solver)
     return p
 
@@ -61,20 +73,58 @@ def solver_table(results: dict[str, dict[str, dict[str, float]]]) -> str:
     return "\n".join(rows)
 
 
+def _solvers(text: str) -> list[str]:
+    """The ``--solvers`` list: ``sqp``, ``sqp:N`` (at most N iterations) or ``slsqp``."""
+    solvers = [v for v in text.split(",") if v]
+    for solver in solvers:
+        name, _, cap = solver.partition(":")
+        plain = solver in ("sqp", "slsqp")
+        capped = name == "sqp" and cap.isdigit() and int(cap) >= 1
+        if not (plain or capped):
+            raise ConfigError(
+                f"--solvers: unknown solver {solver!r}; use sqp, sqp:N (N >= 1) or slsqp"
+            )
+    if not solvers:
+        raise ConfigError("--solvers: name at least one solver")
+    return solvers
+
+
+def _sets(text: str) -> list[str]:
+    from .avoidance.bench import SETS
+
+    sets = [s for s in text.split(",") if s]
+    unknown = [s for s in sets if s not in SETS and s not in _RECORD]
+    if unknown or not sets:
+        known = ", ".join([*SETS, *_RECORD])
+        raise ConfigError(f"--sets: unknown sets {unknown}; known: {known}")
+    return sets
+
+
 def run_bench_solver(args: argparse.Namespace) -> int:
+    """Run ``mpcteleop bench solver``: time the solvers, print the table, write ``--json``."""
+    sets, solvers = _sets(args.sets), _solvers(args.solvers)
+    params = params_from_args(args)
+    with contextlib.ExitStack() as stack:
+        # The --json target is checked and reserved before the minutes of work, not after.
+        tmp: Path | None = None
+        if args.json is not None:
+            tmp = stack.enter_context(output_file(args.json, option="--json", force=args.force))
+        results = _bench(sets, solvers, args, params)
+        print(solver_table(results))
+        if tmp is not None:
+            tmp.write_text(json_text(results), encoding="utf-8")
+    if args.json is not None:
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _bench(
+    sets: list[str], solvers: list[str], args: argparse.Namespace, params: SystemParams
+) -> dict[str, dict[str, dict[str, float]]]:
+    """The synthetic sets, then the sets recorded from closed-loop runs."""
     from .avoidance.bench import SETS, run_solver_bench
     from .avoidance.recording import record_closed_loop
 
-    params = SystemParams()
-    sets = [s for s in args.sets.split(",") if s]
-    unknown = [s for s in sets if s not in SETS and s not in _RECORD]
-    if unknown:
-        print(
-            f"mpcteleop: error: unknown sets {unknown}; known: {', '.join([*SETS, *_RECORD])}",
-            file=sys.stderr,
-        )
-        return 2
-    solvers = args.solvers.split(",")
     synthetic = [s for s in sets if s in SETS]
     results = run_solver_bench(
         synthetic,
@@ -91,8 +141,4 @@ def run_bench_solver(args: argparse.Namespace) -> int:
         kind: Literal["points", "segments"] = "segments" if assist == "mpc-lines" else "points"
         rec = run_solver_bench([], solvers, recorded=episodes, recorded_kind=kind, params=params)
         results[name] = rec["recorded"]
-    print(solver_table(results))
-    if args.json is not None:
-        args.json.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
-        print(f"wrote {args.json}")
-    return 0
+    return results
