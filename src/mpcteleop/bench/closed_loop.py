@@ -31,7 +31,8 @@ from tqdm import tqdm
 
 from ..avoidance.registry import make_assist
 from ..config import params_to_dict
-from ..errors import ConfigError, ScenarioError
+from ..errors import ConfigError, FormatError, ScenarioError
+from ..outputs import json_text, write_text_atomic
 from ..params import SystemParams
 from ..report.metrics import run_metrics
 from ..sim.generator import SPLIT_OFFSETS, GeneratorParams
@@ -232,7 +233,8 @@ def read_results(path: Path) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     if not path.is_file():
         return out
-    for line in path.read_text(encoding="utf-8").splitlines():
+    # errors="replace": a line with broken bytes fails to parse and is skipped like a torn one.
+    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
         try:
             rec = json.loads(line)
         except json.JSONDecodeError:
@@ -246,7 +248,7 @@ def read_results(path: Path) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _append(path: Path, record: dict[str, Any]) -> None:
+def _append(path: Path, line: str) -> None:
     """Append one JSON line and make it durable before the next run is counted."""
     with path.open("a+", encoding="utf-8") as fh:
         fh.seek(0, os.SEEK_END)
@@ -254,30 +256,77 @@ def _append(path: Path, record: dict[str, Any]) -> None:
             fh.seek(fh.tell() - 1)
             if fh.read(1) != "\n":
                 fh.write("\n")  # close a line torn by an interruption
-        fh.write(json.dumps(record, allow_nan=False, default=_plain) + "\n")
+        fh.write(line)
         fh.flush()
         os.fsync(fh.fileno())
 
 
-def _plain(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+def _rewrite_clean(path: Path, records: dict[str, dict[str, Any]]) -> None:
+    """Replace the results file by one whole line per record (torn and stale lines gone).
+
+    Done once on resume, in one atomic step, so that the lines appended next never follow
+    a torn one and the file stays what :func:`read_results` reads, on any reader.
+    """
+    if path.is_file():
+        write_text_atomic(path, "".join(json_text(r, indent=None) for r in records.values()))
+
+
+def _failure(task: RunTask, exc: Exception) -> dict[str, Any]:
+    return {
+        "key": task.key,
+        "case_seed": task.case.seed,
+        "method": task.method,
+        "error": f"{type(exc).__name__}: {exc}",
+        "traceback": traceback.format_exc(limit=8),
+    }
+
+
+def _record_line(task: RunTask, future: ResultFuture) -> tuple[dict[str, Any], str]:
+    """The record of a finished run and its JSON line; a run that raised, or whose record
+    cannot be written as JSON, becomes a failure record (never an exception: one bad run
+    must not end the sweep, nor every resume of it)."""
+    try:
+        record = future.result()
+        # Non-finite metrics are written as null (json_text), as in metrics.json.
+        return record, json_text(record, indent=None)
+    except Exception as exc:
+        record = _failure(task, exc)
+        return record, json_text(record, indent=None)
+
+
+def _read_manifest(manifest: Path) -> Any:
+    try:
+        return json.loads(manifest.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise FormatError(
+            manifest,
+            exc.lineno,
+            f"not a sweep manifest ({exc.msg}); delete it or use another --out",
+        ) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FormatError(manifest, None, f"cannot read the sweep manifest: {exc}") from None
 
 
 def _check_folder(out: Path, config: SweepConfig) -> None:
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: is a file, not a folder; choose another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
     manifest = out / SWEEP
-    fixed = json.loads(json.dumps(config.fixed()))
+    fixed = json.loads(json_text(config.fixed()))
     if manifest.is_file():
-        old = json.loads(manifest.read_text(encoding="utf-8"))
+        old = _read_manifest(manifest)
+        if not isinstance(old, dict):
+            raise FormatError(manifest, None, "not a sweep manifest (expected a JSON object)")
         if old != fixed:
             diff = sorted(k for k in fixed.keys() | old.keys() if old.get(k) != fixed.get(k))
             raise ConfigError(
                 f"{out} holds another sweep (different {', '.join(diff)}); use another --out"
             )
     else:
-        manifest.write_text(json.dumps(fixed, indent=2) + "\n", encoding="utf-8")
+        write_text_atomic(manifest, json_text(fixed))
 
 
 @dataclass(frozen=True)
@@ -306,7 +355,9 @@ def run_sweep(
     _check_folder(out_dir, config)
     results = out_dir / RESULTS
     tasks = config.tasks()
-    done = {k: r for k, r in read_results(results).items() if "error" not in r}
+    previous = read_results(results)
+    _rewrite_clean(results, previous)
+    done = {k: r for k, r in previous.items() if "error" not in r}
     todo = [t for t in tasks if t.key not in done]
     bar = tqdm(
         total=len(tasks),
@@ -323,20 +374,12 @@ def run_sweep(
             futures[executor.submit(task_fn, t)] = t
         for fut in executor.as_completed(list(futures)):
             task = futures[fut]
-            try:
-                record = fut.result()
-            except Exception as exc:
+            record, line = _record_line(task, fut)
+            _append(results, line)
+            if "error" in record:
                 failed += 1
-                record = {
-                    "key": task.key,
-                    "case_seed": task.case.seed,
-                    "method": task.method,
-                    "error": f"{type(exc).__name__}: {exc}",
-                    "traceback": traceback.format_exc(limit=8),
-                }
-            _append(results, record)
-            if "error" not in record:
-                done[task.key] = record
+            else:
+                done[task.key] = json.loads(line)  # as a resume will read it back
             bar.update(1)
     finally:
         bar.close()

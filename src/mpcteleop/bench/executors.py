@@ -7,7 +7,8 @@ the futures as they finish. The sweep submits the same pure task function throug
 - :class:`InlineExecutor`: runs each task in this process when its result is first asked
   for (debugging, tiny sweeps);
 - :class:`ProcessPoolExecutor`: a local pool of worker processes (``spawn`` start method,
-  so no lock or thread state of the parent is forked into the workers);
+  so no lock or thread state of the parent is forked into the workers) that never outlives
+  the process that made it (see the class);
 - :class:`DaskExecutor`: a Dask distributed cluster (``dask.distributed.Client``) given by
   its scheduler address or by a cluster object such as ``LocalCluster``; the workers must
   have ``mpcteleop`` installed and see the same map files.
@@ -20,10 +21,16 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import ctypes
 import importlib
 import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
-from types import TracebackType
+from types import FrameType, TracebackType
 from typing import Any, Protocol, TypeVar
 
 __all__ = [
@@ -113,16 +120,58 @@ class InlineExecutor(_ContextMixin):
             yield f
 
 
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def _exit_when_orphaned(parent_pid: int) -> None:
+    """Poll for the parent's death (where the kernel cannot signal it)."""
+    while os.getppid() == parent_pid:
+        time.sleep(0.5)
+    os._exit(1)
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Worker initializer: end this worker as soon as the process that started it ends.
+
+    A pool worker blocks on its task queue forever once its parent is gone (killed with
+    SIGKILL, or SIGTERM without cleanup), and keeps multiprocessing's resource tracker
+    alive with it. On Linux the kernel sends SIGKILL to the worker when the parent thread
+    that spawned it exits (``prctl(PR_SET_PDEATHSIG)``); elsewhere a thread polls.
+    """
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    else:
+        threading.Thread(target=_exit_when_orphaned, args=(parent_pid,), daemon=True).start()
+    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+        os._exit(1)
+
+
+def _raise_exit(signum: int, frame: FrameType | None) -> None:
+    raise SystemExit(128 + signum)  # the shell's convention for "ended by a signal"
+
+
 class ProcessPoolExecutor(_ContextMixin):
-    """A local pool of ``workers`` processes (:class:`concurrent.futures.ProcessPoolExecutor`)."""
+    """A local pool of ``workers`` processes (:class:`concurrent.futures.ProcessPoolExecutor`).
+
+    The pool never outlives its parent: each worker dies with the parent process
+    (:func:`_die_with_parent`), and while the pool is open as a context manager in the main
+    thread, SIGTERM ends the parent through :class:`SystemExit`, which terminates the
+    workers instead of waiting for their runs. Submit from the thread that will close the
+    pool: on Linux a worker dies when the thread that spawned it exits.
+    """
 
     def __init__(self, workers: int) -> None:
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         self.workers = workers
         self._pool = cf.ProcessPoolExecutor(
-            max_workers=workers, mp_context=multiprocessing.get_context("spawn")
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_die_with_parent,
+            initargs=(os.getpid(),),
         )
+        self._previous_sigterm: Any = None
 
     def submit(self, fn: Callable[[T], Any], arg: T) -> ResultFuture:
         return self._pool.submit(fn, arg)
@@ -132,6 +181,36 @@ class ProcessPoolExecutor(_ContextMixin):
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def terminate(self) -> None:
+        """Stop now: cancel what is queued and kill the running workers."""
+        # concurrent.futures has no public way to stop running tasks; its process table is
+        # the only handle on them.
+        processes = list((self._pool._processes or {}).values())
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for proc in processes:
+            proc.terminate()
+        for proc in processes:
+            proc.join(timeout=5.0)
+
+    def __enter__(self) -> ProcessPoolExecutor:
+        if threading.current_thread() is threading.main_thread():
+            self._previous_sigterm = signal.signal(signal.SIGTERM, _raise_exit)
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if self._previous_sigterm is not None:
+            signal.signal(signal.SIGTERM, self._previous_sigterm)
+            self._previous_sigterm = None
+        if exc_type is None:
+            self.close()
+        else:  # an interruption or an error: do not wait for runs nobody will read
+            self.terminate()
 
 
 def _dask_distributed() -> Any:
