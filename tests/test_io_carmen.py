@@ -91,11 +91,12 @@ def test_robotlaser1(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("bad", "match"),
     [
-        ("FLASER 3 1 2", "at least"),
+        ("FLASER 3 1 2", "expected 14 fields"),
         ("FLASER x 1 2", "integer"),
         ("FLASER 2 1 a 0 0 0 0 0 0 5 h 5", "non-numeric"),
-        ("ODOM 1 2 3", "at least"),
-        ("ROBOTLASER1 0 -1 2 0.5 30 0.01 0 2 1 1 5 1", "at least"),
+        ("ODOM 1 2 3", "expected 10 fields"),
+        ("ROBOTLASER1 0 -1 2 0.5 30 0.01 0 2 1 1 5 1", "expected 31 fields"),
+        ("ROBOTLASER1 0 -1 2 0.5 30 0.01 0 9 1 1", "at least"),
     ],
 )
 def test_malformed_known_lines_name_file_and_line(tmp_path: Path, bad: str, match: str) -> None:

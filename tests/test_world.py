@@ -38,10 +38,10 @@ def test_start_theta_is_in_degrees_in_the_file(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("walls: [[0, 0, 1]]\n", "walls: expected rows of 4 numbers"),
+        ("walls: [[0, 0, 1]]\n", "walls[0]: expected 4 numbers"),
         ("wall: [[0, 0, 1, 0]]\n", "unknown key"),
         ("start: [0, 0, 0]\n", "missing key 'walls'"),
-        ("walls: [[0, 0, 1, x]]\n", "walls: expected numbers"),
+        ("walls: [[0, 0, 1, x]]\n", "walls[0][3]: expected a number"),
         ("walls: [[0, 0, 1, 0]]\npath: [[0, 0]]\n", "at least two waypoints"),
         ("walls: [[0, 0, 1, 0]\n", ""),
     ],

@@ -8,6 +8,7 @@ name the file and the dotted key; missing keys keep their defaults. Lists become
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import types
 import typing
@@ -17,6 +18,7 @@ from typing import Any, TypeVar
 
 import yaml
 
+from ._input import read_text
 from .errors import ConfigError
 from .params import SystemParams
 
@@ -91,7 +93,13 @@ def _convert(value: Any, hint: Any, key: str) -> Any:
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{key}: expected a number, got {type(value).__name__} {value!r}")
-        return float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # a YAML integer has no size limit
+            raise ConfigError(f"{key}: {value} is too large for a number") from None
+        if not math.isfinite(number):  # TOML and YAML both spell nan and inf
+            raise ConfigError(f"{key}: must be a finite number, got {value!r}")
+        return number
     if hint is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{key}: expected an integer, got {type(value).__name__} {value!r}")
@@ -144,28 +152,34 @@ def load_params(path: str | Path, base: SystemParams | None = None) -> SystemPar
     Raises
     ------
     ConfigError
-        Naming the file and the dotted key for unknown keys, wrong types and bad values.
+        Naming the file and the dotted key for unknown keys, wrong types and bad values
+        (every number must be finite), or the file for a syntax error.
+    FormatError
+        The file cannot be read, or is not UTF-8 text (naming the line and byte offset).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
-    try:
-        if path.suffix == ".toml":
-            data: Any = tomllib.loads(text)
-        elif path.suffix in (".yaml", ".yml"):
-            data = yaml.safe_load(text) or {}
-        else:
-            raise ConfigError(f"{path}: unknown parameter file type (use .toml, .yaml or .yml)")
-    except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:
-        raise ConfigError(f"{path}: {exc}") from None
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{path}: expected a table of parameter groups")
+    if path.suffix not in (".toml", ".yaml", ".yml"):
+        raise ConfigError(f"{path}: unknown parameter file type (use .toml, .yaml or .yml)")
+    data = _parse(path, read_text(path))
     try:
         return params_from_mapping(data, base)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
+
+
+def _parse(path: Path, text: str) -> Mapping[str, Any]:
+    """The table of a TOML or YAML parameter file; an empty YAML file is an empty table."""
+    try:
+        data: Any = tomllib.loads(text) if path.suffix == ".toml" else yaml.safe_load(text)
+    except (ValueError, yaml.YAMLError) as exc:  # ValueError: a TOML error, or a YAML date
+        raise ConfigError(f"{path}: {exc}") from None
+    except RecursionError:  # the parsers recurse once per nesting level
+        raise ConfigError(f"{path}: nested too deeply to be a parameter file") from None
+    if data is None:  # not `or {}`: a file holding `0` or `[]` is not an empty table
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: expected a table of parameter groups")
+    return data
 
 
 def params_to_dict(params: Any) -> dict[str, Any]:

@@ -12,7 +12,9 @@ Only the keywords this project uses are interpreted, each in its ARIA section:
 ``SonarUnit <i> <x mm> <y mm> <heading deg> [board fields...]`` in ``Sonar parameters``.
 Every other line is ignored, as ARIA ignores keywords it has no handler for (this also skips
 the wrapped continuation lines of long comments that real files contain). A malformed line
-of a known keyword raises :class:`~mpcteleop.errors.FormatError` naming the file and line.
+of a known keyword, a value that is not finite, or one beyond a generous plausibility bound
+(10 m for a length, 100 m/s, 360 degrees for a sonar heading), raises
+:class:`~mpcteleop.errors.FormatError` naming the file and line.
 """
 
 from __future__ import annotations
@@ -21,8 +23,8 @@ import math
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
+from .._input import read_text
 from ..errors import FormatError
 
 __all__ = ["AriaRobot", "parse_robot_params", "read_robot_params"]
@@ -39,15 +41,22 @@ def _mm(value: float) -> float:
     return value / 1000.0
 
 
-# keyword (lower case) -> (conversion to SI, zero allowed)
-_SCALARS: dict[str, tuple[Callable[[float], float], bool]] = {
-    "robotradius": (_mm, False),
-    "robotwidth": (_mm, False),
-    "robotlength": (_mm, False),
-    "robotlengthfront": (_mm, True),
-    "robotlengthrear": (_mm, True),
-    "maxvelocity": (_mm, False),
-    "maxrvelocity": (math.radians, False),
+# Plausibility bounds, in the file's units: far above any ARIA robot (a Seekur is 1.4 m long
+# and drives at 2 m/s), so a value beyond one is corrupt or in another unit, not a robot.
+_MAX_SIZE_MM = 1.0e4  # 10 m
+_MAX_SPEED_MM_S = 1.0e5  # 100 m/s
+_MAX_TURN_DEG_S = 1.0e5  # ~280 turns a second
+_MAX_HEADING_DEG = 360.0  # a sonar heading is one direction, within a turn either way
+
+# keyword (lower case) -> (conversion to SI, zero allowed, largest value in the file's unit)
+_SCALARS: dict[str, tuple[Callable[[float], float], bool, float]] = {
+    "robotradius": (_mm, False, _MAX_SIZE_MM),
+    "robotwidth": (_mm, False, _MAX_SIZE_MM),
+    "robotlength": (_mm, False, _MAX_SIZE_MM),
+    "robotlengthfront": (_mm, True, _MAX_SIZE_MM),
+    "robotlengthrear": (_mm, True, _MAX_SIZE_MM),
+    "maxvelocity": (_mm, False, _MAX_SPEED_MM_S),
+    "maxrvelocity": (math.radians, False, _MAX_TURN_DEG_S),
 }
 _REQUIRED = ("robotradius", "robotwidth", "robotlength", "maxvelocity", "maxrvelocity")
 _SPELLING = {
@@ -101,12 +110,12 @@ def read_robot_params(path: str | os.PathLike[str]) -> AriaRobot:
     Raises
     ------
     FormatError
-        A known keyword has a malformed value, a required keyword is missing, or the sonar
-        units are inconsistent (duplicate or missing indices, ``SonarNum`` disagreeing).
-    OSError
-        The file cannot be read.
+        A known keyword has a malformed, non-finite or implausible value, a required
+        keyword is missing, the sonar units are inconsistent (duplicate or missing indices,
+        ``SonarNum`` disagreeing), or the file cannot be read or is binary.
     """
-    text = Path(path).read_text(encoding="latin-1")
+    # ARIA reads bytes, and its files come from Windows editors: Latin-1 decodes them all.
+    text = read_text(path, encoding="latin-1")
     return parse_robot_params(text, source=path)
 
 
@@ -134,10 +143,12 @@ def parse_robot_params(text: str, source: object = "<string>") -> AriaRobot:
         elif section == _GENERAL and key in _SCALARS:
             if key in scalars:
                 raise fail(f"{tokens[0]} given twice in section 'General settings'")
-            to_si, zero_ok = _SCALARS[key]
+            to_si, zero_ok, limit = _SCALARS[key]
             value = _one_number(tokens[0], args, fail)
             if value < 0 or (value == 0 and not zero_ok):
                 raise fail(f"{tokens[0]} must be {'>= 0' if zero_ok else '> 0'}, got {value}")
+            if value > limit:
+                raise fail(f"{tokens[0]} {value:g} is beyond the plausible {limit:g}")
             scalars[key] = to_si(value)
         elif section == _SONAR and key == "sonarnum":
             if sonar_num is not None:
@@ -214,4 +225,8 @@ def _sonar_unit(args: list[str], fail: _Fail) -> tuple[int, SonarUnitTuple]:
         raise fail(f"SonarUnit needs <index> <x mm> <y mm> <heading deg>, got {len(args)} values")
     index = _integer("SonarUnit index", args[0], fail)
     x_mm, y_mm, heading_deg = (_number("SonarUnit", t, fail) for t in args[1:4])
+    for name, value, limit in (("x", x_mm, _MAX_SIZE_MM), ("y", y_mm, _MAX_SIZE_MM),
+                               ("heading", heading_deg, _MAX_HEADING_DEG)):  # fmt: skip
+        if abs(value) > limit:
+            raise fail(f"SonarUnit {index} {name} {value:g} is beyond the plausible +-{limit:g}")
     return index, (_mm(x_mm), _mm(y_mm), heading_deg)

@@ -9,21 +9,26 @@ One message per line, ``NAME fields... ipc_timestamp ipc_hostname logger_timesta
   robot_y robot_theta tv rv forward_safety_dist side_safety_dist turn_axis ...``;
 * ``ODOM x y theta tv rv accel ...``.
 
-Other messages (PARAM, SYNC, NEFF, RAWLASER...) and ``#`` comments are skipped; a
-malformed line of these three types raises :class:`~mpcteleop.errors.FormatError` with its
-line number. FLASER carries no beam geometry: it is CARMEN's SICK convention, the first beam
-at -90 degrees and 1 degree apart for 180 or 181 beams, 0.5 for 360 or 361, 0.25 for 400 or
-401 (from -50 degrees for those), else pi / (n - 1) from -90 degrees. A range at or beyond
+``PARAM name value ...`` lines are kept as strings. Other messages (SYNC, NEFF, RAWLASER...)
+and ``#`` comments are skipped unread. A line of the three types above must have exactly
+the fields of its layout (FLASER ``n + 11``, ROBOTLASER1 ``n + n_rem + 24``, ODOM 10, the
+message name included), every number finite, every pose coordinate and range within
+:data:`~mpcteleop._input.MAX_COORDINATE_M` (10 km) and every angle within
+:data:`~mpcteleop._input.MAX_ANGLE_RAD`; otherwise :class:`~mpcteleop.errors.FormatError`
+names the file, the line and the field. So does a binary or non-UTF-8 line, and a log whose
+scans hold no valid range at all.
+
+FLASER carries no beam geometry: it is CARMEN's SICK convention, the first beam at -90
+degrees and 1 degree apart for 180 or 181 beams, 0.5 for 360 or 361, 0.25 for 400 or 401
+(from -50 degrees for those), else pi / (n - 1) from -90 degrees. A range at or beyond
 the maximum range (ROBOTLASER1's field, else the ``robot_front_laser_max`` PARAM, else 81 m
 as the SICK LMS reports no echo as 81.91 m) is no echo, as is a range <= 0.
 """
 
 from __future__ import annotations
 
-import gzip
 import math
 import os
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -31,9 +36,12 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from .._input import MAX_RANGE_M
 from ..errors import FormatError
 from ..geometry import FloatArray
 from ..params import P3DX_FRONT_SONARS
+from . import _carmen_lines as _cl
+from ._carmen_lines import flaser_angles
 
 __all__ = [
     "CarmenLog",
@@ -96,61 +104,6 @@ class CarmenLog:
     params: dict[str, str]
 
 
-def flaser_angles(n: int) -> FloatArray:
-    """Beam angles (n,) [rad] of an n-beam FLASER scan, CARMEN's SICK convention."""
-    if n in (180, 181):
-        start, step = -math.pi / 2, math.radians(1.0)
-    elif n in (360, 361):
-        start, step = -math.pi / 2, math.radians(0.5)
-    elif n in (400, 401):
-        start, step = -math.radians(50.0), math.radians(0.25)
-    else:
-        start, step = -math.pi / 2, math.pi / max(n - 1, 1)
-    return start + step * np.arange(n)
-
-
-def _lines(path: Path) -> Iterator[str]:
-    with path.open("rb") as raw:
-        gz = raw.read(2) == b"\x1f\x8b"
-    if gz:
-        with gzip.open(path, "rt", encoding="utf-8", errors="replace") as fh:
-            yield from fh
-    else:
-        with path.open("r", encoding="utf-8", errors="replace") as fh:
-            yield from fh
-
-
-class _Line:
-    """Numeric access to the tokens of one line, failing with the file and line number."""
-
-    def __init__(self, path: Path, lineno: int, tok: list[str]) -> None:
-        self.path, self.lineno, self.tok = path, lineno, tok
-
-    def fail(self, msg: str) -> FormatError:
-        return FormatError(self.path, self.lineno, f"{self.tok[0]}: {msg}")
-
-    def need(self, n: int) -> None:
-        if len(self.tok) < n:
-            raise self.fail(f"expected at least {n} fields, got {len(self.tok)}")
-
-    def floats(self, a: int, b: int) -> list[float]:
-        self.need(b)
-        try:
-            return [float(t) for t in self.tok[a:b]]
-        except ValueError:
-            raise self.fail(f"non-numeric value among fields {a}..{b - 1}") from None
-
-    def int_at(self, i: int) -> int:
-        self.need(i + 1)
-        try:
-            v = int(self.tok[i])
-        except ValueError:
-            raise self.fail(f"field {i} must be an integer, got {self.tok[i]!r}") from None
-        if v < 0:
-            raise self.fail(f"field {i} must be >= 0, got {v}")
-        return v
-
-
 def read_log(
     path: str | os.PathLike[str],
     *,
@@ -167,84 +120,97 @@ def read_log(
         has any, else FLASER
     max_range_m : ranges at or beyond are no echo [m]; None: see the module notes
     max_lines, max_scans : stop after this many lines, or scans of the chosen type
+
+    Raises
+    ------
+    FormatError
+        Naming the file and line of a malformed message (see the module notes), or the
+        file when it cannot be read or its scans hold no valid range at all.
     """
     p = Path(path)
     if not p.is_file():
         raise FormatError(p, None, "no such file")
-    rows: dict[str, list[tuple[float, list[float], list[float], FloatArray, FloatArray]]] = {
-        "FLASER": [],
-        "ROBOTLASER1": [],
-    }
-    odom: list[list[float]] = []
-    params: dict[str, str] = {}
-    robotlaser_max: float | None = None
+    scans: dict[str, list[_cl.Scan]] = {"FLASER": [], "ROBOTLASER1": []}
+    odom: list[FloatArray] = []
+    params: dict[str, tuple[str, int]] = {}  # name -> (value, line)
     try:
-        for lineno, text in enumerate(_lines(p), start=1):
+        for lineno, tok in _cl.lines(p):
             if max_lines is not None and lineno > max_lines:
                 break
-            tok = text.split()
-            if not tok or tok[0].startswith("#"):
-                continue
-            ln = _Line(p, lineno, tok)
+            ln = _cl.Line(p, lineno, tok)
             if tok[0] == "PARAM" and len(tok) >= 3:
-                params[tok[1]] = tok[2]
+                params[tok[1]] = (tok[2], lineno)
             elif tok[0] == "ODOM":
-                odom.append(ln.floats(1, 8))  # x y theta tv rv accel timestamp
-            elif tok[0] == "FLASER":
-                n = ln.int_at(1)
-                v = ln.floats(2, 2 + n + 7)
-                angles = flaser_angles(n)
-                rows["FLASER"].append((v[n + 6], v[n : n + 3], v[n + 3 : n + 6],
-                                       np.array(v[:n]), angles))  # fmt: skip
-            elif tok[0] == "ROBOTLASER1":
-                head = ln.floats(2, 8)  # start fov res max_range accuracy remission_mode
-                n = ln.int_at(8)
-                ranges = ln.floats(9, 9 + n)
-                nrem = ln.int_at(9 + n)
-                tail = ln.floats(10 + n + nrem, 10 + n + nrem + 12)
-                angles = head[0] + head[2] * np.arange(n)
-                rng = np.array(ranges)
-                rng[rng >= head[3]] = np.nan  # this message states its own max range
-                robotlaser_max = head[3] if robotlaser_max is None else robotlaser_max
-                rows["ROBOTLASER1"].append((tail[11], tail[0:3], tail[3:6], rng, angles))
-            kind = "ROBOTLASER1" if laser == "auto" and rows["ROBOTLASER1"] else laser
-            kind = "FLASER" if kind == "auto" else kind
-            if max_scans is not None and len(rows[kind]) >= max_scans:
+                odom.append(_cl.odom(ln))
+            elif tok[0] in scans:
+                scans[tok[0]].append(_cl.scan(ln))
+            if max_scans is not None and len(scans[_kind(laser, scans)]) >= max_scans:
                 break
-    except (OSError, EOFError, gzip.BadGzipFile) as exc:
+    except _cl.READ_ERRORS as exc:
         raise FormatError(p, None, f"cannot read: {exc}") from None
-    kind = laser if laser != "auto" else ("ROBOTLASER1" if rows["ROBOTLASER1"] else "FLASER")
-    chosen = rows[kind][:max_scans] if max_scans is not None else rows[kind]
-    if max_range_m is None and kind == "ROBOTLASER1" and robotlaser_max is not None:
-        max_range_m = robotlaser_max
+    kind = _kind(laser, scans)
+    chosen = scans[kind][:max_scans] if max_scans is not None else scans[kind]
     if max_range_m is None:
-        try:
-            max_range_m = float(params.get("robot_front_laser_max", DEFAULT_MAX_RANGE_M))
-        except ValueError:
-            max_range_m = DEFAULT_MAX_RANGE_M
-    return CarmenLog(scans=_stack(p, chosen, kind, max_range_m), odometry=_odometry(odom),
-                     params=params)  # fmt: skip
+        max_range_m = _default_max_range(p, kind, chosen, params)
+    return CarmenLog(
+        scans=_stack(p, chosen, kind, max_range_m),
+        odometry=_odometry(odom),
+        params={k: v for k, (v, _) in params.items()},
+    )
 
 
-def _stack(
-    path: Path,
-    rows: list[tuple[float, list[float], list[float], FloatArray, FloatArray]],
-    kind: str,
-    max_range_m: float,
-) -> LaserScans:
+def _kind(laser: str, scans: dict[str, list[_cl.Scan]]) -> str:
+    if laser != "auto":
+        return laser
+    return "ROBOTLASER1" if scans["ROBOTLASER1"] else "FLASER"
+
+
+def _default_max_range(
+    path: Path, kind: str, chosen: list[_cl.Scan], params: dict[str, tuple[str, int]]
+) -> float:
+    """The first ROBOTLASER1's own max range, else the PARAM, else the SICK default."""
+    if kind == "ROBOTLASER1" and chosen and chosen[0].max_range_m is not None:
+        return chosen[0].max_range_m
+    if "robot_front_laser_max" not in params:
+        return DEFAULT_MAX_RANGE_M
+    text, lineno = params["robot_front_laser_max"]
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.0 < value <= MAX_RANGE_M:  # a bad value would misjudge every echo: say so
+        raise FormatError(
+            path,
+            lineno,
+            f"PARAM robot_front_laser_max must be a range in (0, {MAX_RANGE_M:g}] m, got {text!r}",
+        )
+    return value
+
+
+def _stack(path: Path, rows: list[_cl.Scan], kind: str, max_range_m: float) -> LaserScans:
     if not rows:
         return LaserScans(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 0)),
                           np.zeros(0), max_range_m, kind)  # fmt: skip
-    angles = rows[0][4]
-    for i, r in enumerate(rows):
-        if r[4].shape != angles.shape or not np.allclose(r[4], angles):
-            raise FormatError(path, None, f"{kind} scan {i} has another beam layout than scan 0")
-    ranges = np.stack([r[3] for r in rows])
+    angles = rows[0].angles_rad
+    for r in rows:
+        if r.angles_rad.shape != angles.shape or not np.allclose(r.angles_rad, angles):
+            raise FormatError(
+                path, r.lineno, f"{kind} scan has another beam layout than the first scan, "
+                f"on line {rows[0].lineno}"
+            )  # fmt: skip
+    ranges = np.stack([r.ranges_m for r in rows])
     ranges[~(ranges > 0.0) | (ranges >= max_range_m)] = np.nan
+    if not np.isfinite(ranges).any():  # nothing to map: an empty result would look like data
+        raise FormatError(
+            path,
+            None,
+            f"no valid range in {path.name}: all {ranges.size} ranges of its {len(rows)} "
+            f"{kind} scans are <= 0 or >= the maximum range {max_range_m:g} m",
+        )
     return LaserScans(
-        times_s=np.array([r[0] for r in rows]),
-        poses=np.array([r[1] for r in rows]),
-        odom_poses=np.array([r[2] for r in rows]),
+        times_s=np.array([r.time_s for r in rows]),
+        poses=np.array([r.pose for r in rows]),
+        odom_poses=np.array([r.odom_pose for r in rows]),
         ranges_m=ranges,
         angles_rad=angles.copy(),
         max_range_m=max_range_m,
@@ -252,7 +218,7 @@ def _stack(
     )
 
 
-def _odometry(rows: list[list[float]]) -> Odometry:
+def _odometry(rows: list[FloatArray]) -> Odometry:
     a = np.array(rows, dtype=float).reshape(-1, 7)
     return Odometry(times_s=a[:, 6], poses=a[:, 0:3], tv_m_s=a[:, 3], rv_rad_s=a[:, 4])
 

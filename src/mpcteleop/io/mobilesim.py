@@ -6,8 +6,11 @@ The format (ARIA's ArMap): a first line ``2D-Map`` (or ``2D-Map-Ex...``), then h
 line holding one word: ``LINES`` with one ``x1 y1 x2 y2`` wall per line and ``DATA`` with one
 ``x y`` laser point per line. Lengths are millimetres and cairn headings degrees. Blank lines
 and ``;`` comments are skipped, unknown header keys and unknown sections are ignored (ARIA
-does the same), and a malformed row of LINES or DATA, or a malformed Cairn, raises
-:class:`~mpcteleop.errors.FormatError` with its line number.
+does the same). :class:`~mpcteleop.errors.FormatError`, with the line number, is raised for
+a malformed row of LINES or DATA or a malformed Cairn; for a coordinate that is not finite
+or lies beyond :data:`~mpcteleop._input.MAX_COORDINATE_M` (10 km, 1e7 mm); for a
+``NumLines`` or ``NumPoints`` header that disagrees with the rows of its section (a file cut
+short loses walls silently otherwise); and for a file that is not UTF-8 text.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._input import MAX_ANGLE_RAD, MAX_COORDINATE_M, first_implausible, read_text
 from ..errors import FormatError
 from ..geometry import FloatArray
 
@@ -28,7 +32,9 @@ __all__ = ["Cairn", "MobileSimMap", "parse_map", "read_map", "write_map"]
 Cairn = tuple[str, float, float, float, str]  # (kind, x [m], y [m], theta [rad], name)
 
 _MM = 1e-3
-_SECTIONS = ("LINES", "DATA")
+_MAX_MM = MAX_COORDINATE_M / _MM
+# Header keys that declare the number of rows of a section: key -> (section, what a row is).
+_COUNTS = {"NumLines:": ("LINES", "walls"), "NumPoints:": ("DATA", "points")}
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,14 +58,13 @@ class MobileSimMap:
 def read_map(path: str | os.PathLike[str]) -> MobileSimMap:
     """Read a ``.map`` file; see the module notes for the format."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise FormatError(p, None, f"cannot read: {exc.strerror}") from None
-    return parse_map(text, source=p)
+    return parse_map(read_text(p), source=p)
 
 
-def _numbers(tokens: list[str], n: int, what: str, source: object, lineno: int) -> list[float]:
+def _numbers(
+    tokens: list[str], n: int, what: str, source: object, lineno: int, coords: int | None = None
+) -> list[float]:
+    """``n`` finite numbers, the first ``coords`` (all: None) coordinates [mm] in the world."""
     if len(tokens) != n:
         raise FormatError(source, lineno, f"{what} needs {n} numbers, got {len(tokens)}")
     try:
@@ -68,7 +73,25 @@ def _numbers(tokens: list[str], n: int, what: str, source: object, lineno: int) 
         raise FormatError(source, lineno, f"{what} has a non-numeric value: {tokens}") from None
     if not all(math.isfinite(v) for v in values):
         raise FormatError(source, lineno, f"{what} has a non-finite value: {tokens}")
+    bad = first_implausible(values[:coords], _MAX_MM)
+    if bad is not None:
+        raise FormatError(
+            source, lineno, f"{what} has the coordinate {bad:g} mm, beyond +-{_MAX_MM:g} mm"
+        )
     return values
+
+
+def _count(rest: str, key: str, source: object, lineno: int) -> int:
+    """The row count a ``NumLines:`` or ``NumPoints:`` header declares."""
+    try:
+        value = int(rest.strip())
+    except ValueError:
+        raise FormatError(
+            source, lineno, f"{key} wants one integer, got {rest.strip()!r}"
+        ) from None
+    if value < 0:
+        raise FormatError(source, lineno, f"{key} must be >= 0, got {value}")
+    return value
 
 
 def _cairn(rest: str, source: object, lineno: int) -> Cairn:
@@ -78,9 +101,26 @@ def _cairn(rest: str, source: object, lineno: int) -> Cairn:
         raise FormatError(source, lineno, f"malformed Cairn: {exc}") from None
     if len(tok) < 4:
         raise FormatError(source, lineno, "Cairn needs a kind, x, y and theta")
-    x, y, th = _numbers(tok[1:4], 3, "Cairn", source, lineno)
+    x, y, th = _numbers(tok[1:4], 3, "Cairn", source, lineno, coords=2)
+    if abs(math.radians(th)) > MAX_ANGLE_RAD:
+        raise FormatError(source, lineno, f"Cairn heading {th:g} deg is not a plausible angle")
     name = tok[6] if len(tok) > 6 else (tok[4] if len(tok) > 4 else "")
     return (tok[0], x * _MM, y * _MM, math.radians(th), name)
+
+
+def _check_counts(
+    declared: dict[str, tuple[int, int]], rows: dict[str, int], source: object
+) -> None:
+    """Each declared count (value, header line) must equal the rows of its section."""
+    for key, (value, lineno) in declared.items():
+        section, what = _COUNTS[key]
+        if rows[section] != value:
+            raise FormatError(
+                source,
+                lineno,
+                f"{key} {value} declared, but the {section} section holds {rows[section]} "
+                f"{what}: the file is cut short or the count is wrong",
+            )
 
 
 def parse_map(text: str, source: object = "<string>") -> MobileSimMap:
@@ -93,12 +133,14 @@ def parse_map(text: str, source: object = "<string>") -> MobileSimMap:
     lines: list[list[float]] = []
     points: list[list[float]] = []
     cairns: list[Cairn] = []
+    declared: dict[str, tuple[int, int]] = {}  # count header -> (value, line)
     section = ""
     for lineno, line in enumerate(raw[first + 1 :], start=first + 2):
         s = line.split(";", 1)[0].strip()
         if not s:
             continue
         head = s.split(None, 1)
+        rest = head[1] if len(head) > 1 else ""
         if len(head) == 1 and head[0].isalpha() and head[0].isupper():
             section = head[0]  # LINES, DATA, or a section of a newer format we skip
             continue
@@ -107,9 +149,17 @@ def parse_map(text: str, source: object = "<string>") -> MobileSimMap:
         elif section == "DATA":
             points.append(_numbers(s.split(), 2, "a DATA row", source, lineno))
         elif section == "" and head[0] == "Cairn:":
-            cairns.append(_cairn(head[1] if len(head) > 1 else "", source, lineno))
+            cairns.append(_cairn(rest, source, lineno))
+        elif section == "" and head[0] in _COUNTS:
+            if head[0] in declared:
+                first_line = declared[head[0]][1]
+                raise FormatError(
+                    source, lineno, f"{head[0]} given twice (first on line {first_line})"
+                )
+            declared[head[0]] = (_count(rest, head[0], source, lineno), lineno)
         elif section == "" and not head[0].endswith(":"):
             raise FormatError(source, lineno, f"expected a 'Key:' header line, got {s[:40]!r}")
+    _check_counts(declared, {"LINES": len(lines), "DATA": len(points)}, source)
     home = next(((c[1], c[2], c[3]) for c in cairns if c[0] == "RobotHome"), None)
     return MobileSimMap(
         lines=np.array(lines, dtype=float).reshape(-1, 4) * _MM,

@@ -19,6 +19,7 @@ hold the clutch until the handle is back at the centre.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -27,6 +28,7 @@ from typing import Protocol
 
 import numpy as np
 
+from .._input import MAX_FORCE_N, MAX_REPLAY_TIME_S, MAX_TORQUE_N_M, read_text
 from .._jit import jit
 from ..errors import FormatError
 from ..geometry import FloatArray
@@ -274,8 +276,20 @@ class CarelessOperator:
         return OperatorAction(force=np.array([c * fx - s * fy, s * fx + c * fy, tau]))
 
 
+_CSV_HEADER = ("t", "f_x", "f_y", "tau")
+# Bound of each column: time from the start of the run, then hand force and torque.
+_CSV_LIMITS = (MAX_REPLAY_TIME_S, MAX_FORCE_N, MAX_FORCE_N, MAX_TORQUE_N_M)
+_CSV_UNITS = ("s", "N", "N", "N m")
+
+
 def read_force_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
-    """Read a force time series: a header row, then ``t [s], f_x [N], f_y [N], tau [N m]``.
+    """Read a force time series: the header ``t,f_x,f_y,tau``, then one sample a row.
+
+    Columns are ``t [s], f_x [N], f_y [N], tau [N m]``; blank lines and lines starting
+    with ``#`` are skipped. Times count from the start of the run and must increase
+    strictly, within ``[0, MAX_REPLAY_TIME_S]`` (a day); forces stay within
+    ``MAX_FORCE_N`` (1 kN) and torques within ``MAX_TORQUE_N_M`` (100 N m), see
+    :mod:`mpcteleop._input`.
 
     Returns
     -------
@@ -284,44 +298,67 @@ def read_force_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
     Raises
     ------
     FormatError
-        Naming the file and line of a malformed row or a time that does not increase.
+        Naming the file and line of a missing header, a row of the wrong length, a value
+        that is not a finite number or lies out of its range, a time that does not
+        increase; or the file, when it is not UTF-8 text or holds no sample.
     """
     path = Path(path)
+    reader = csv.reader(io.StringIO(read_text(path), newline=""))
     times: list[float] = []
     rows: list[list[float]] = []
+    header = False
     try:
-        handle = path.open(newline="", encoding="utf-8")
-    except OSError as exc:
-        raise FormatError(path, None, f"cannot read: {exc.strerror}") from None
-    with handle:
-        for line_no, row in enumerate(csv.reader(handle), start=1):
-            if not row or row[0].strip().startswith("#"):
+        for row in reader:
+            line_no = reader.line_num
+            if not row or not "".join(row).strip() or row[0].strip().startswith("#"):
                 continue
-            if line_no == 1 and not _is_number(row[0]):
-                continue  # header
-            if len(row) != 4:
-                raise FormatError(
-                    path, line_no, f"expected 4 columns t,f_x,f_y,tau, got {len(row)}"
-                )
-            try:
-                values = [float(v) for v in row]
-            except ValueError:
-                raise FormatError(path, line_no, f"not a number in {row!r}") from None
+            if not header:
+                _check_header(row, path, line_no)
+                header = True
+                continue
+            values = _force_row(row, path, line_no)
             if times and values[0] <= times[-1]:
-                raise FormatError(path, line_no, f"time {values[0]} does not increase")
+                raise FormatError(
+                    path, line_no, f"time {values[0]:g} s does not increase (after {times[-1]:g})"
+                )
             times.append(values[0])
             rows.append(values[1:])
+    except csv.Error as exc:
+        raise FormatError(path, reader.line_num, f"malformed CSV: {exc}") from None
     if not times:
         raise FormatError(path, None, "no force samples")
     return np.array(times), np.array(rows)
 
 
-def _is_number(text: str) -> bool:
+def _check_header(row: list[str], path: Path, line_no: int) -> None:
+    if tuple(c.strip() for c in row) != _CSV_HEADER:
+        raise FormatError(
+            path, line_no, f"expected the header {','.join(_CSV_HEADER)}, got {_short(row)}"
+        )
+
+
+def _short(row: list[str]) -> str:
+    text = ",".join(row)
+    return repr(text if len(text) <= 60 else text[:57] + "...")
+
+
+def _force_row(row: list[str], path: Path, line_no: int) -> list[float]:
+    """One sample ``t, f_x, f_y, tau``: four finite numbers, each within its bound."""
+    if len(row) != len(_CSV_HEADER):
+        raise FormatError(path, line_no, f"expected 4 columns t,f_x,f_y,tau, got {len(row)}")
     try:
-        float(text)
+        values = [float(v) for v in row]
     except ValueError:
-        return False
-    return True
+        raise FormatError(path, line_no, f"not a number in {_short(row)}") from None
+    for name, v, limit, unit in zip(_CSV_HEADER, values, _CSV_LIMITS, _CSV_UNITS, strict=True):
+        low = 0.0 if name == "t" else -limit  # replay time starts with the run
+        if not math.isfinite(v):
+            raise FormatError(path, line_no, f"{name} is not a finite number: {v}")
+        if not low <= v <= limit:
+            raise FormatError(
+                path, line_no, f"{name} = {v:g} {unit} is not in [{low:g}, {limit:g}] {unit}"
+            )
+    return values
 
 
 class ReplayOperator:

@@ -17,14 +17,17 @@ Two file formats are read:
 - MobileSim/ARIA ``.map`` files: ``LINES`` become walls, ``Cairn: RobotHome`` the start.
 
 Unknown keys and malformed values raise :class:`~mpcteleop.errors.FormatError` naming the
-file and, where the parser knows it, the line.
+file and the key (``start``, ``walls[3]``, ``path[2]``...), or the line of a syntax error:
+``start`` must be exactly 3 numbers, ``goal`` and each waypoint 2, each wall 4, all finite,
+coordinates within :data:`~mpcteleop._input.MAX_COORDINATE_M` (10 km). A file that is not
+UTF-8 text is named with the line and byte offset of the first bad byte.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,6 +35,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .._input import MAX_ANGLE_RAD, MAX_COORDINATE_M, first_implausible, read_text
 from ..errors import FormatError
 from ..geometry import FloatArray
 
@@ -77,44 +81,100 @@ class World:
         return (x.min() - margin, x.max() + margin, y.min() - margin, y.max() + margin)
 
 
-def _array(value: Any, cols: int, key: str, path: object) -> FloatArray:
+def _number(value: Any, key: str, path: object) -> float:
+    """One finite number; YAML 1.1 reads ``1e3`` as a string, so numeric strings count."""
+    if isinstance(value, bool) or not isinstance(value, int | float | str):
+        raise FormatError(path, None, f"{key}: expected a number, got {_short(value)}")
     try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise FormatError(path, None, f"{key}: expected numbers, got {value!r}") from None
-    if cols == 0:
-        return arr
-    arr = arr.reshape(-1, cols) if arr.size % cols == 0 and arr.ndim <= 2 else arr
-    if arr.ndim != 2 or arr.shape[1] != cols:
-        raise FormatError(path, None, f"{key}: expected rows of {cols} numbers, got {value!r}")
-    if not np.all(np.isfinite(arr)):
-        raise FormatError(path, None, f"{key}: values must be finite, got {value!r}")
-    return arr
+        x = float(value)
+    except (ValueError, OverflowError):
+        raise FormatError(path, None, f"{key}: expected a number, got {_short(value)}") from None
+    if not math.isfinite(x):
+        raise FormatError(path, None, f"{key}: must be finite, got {value!r}")
+    return x
+
+
+def _vector(value: Any, names: tuple[str, ...], key: str, path: object) -> list[float]:
+    """Exactly ``len(names)`` finite numbers, a list named ``key`` in errors."""
+    if isinstance(value, str | bytes) or not isinstance(value, Sequence):
+        raise FormatError(path, None, f"{key}: expected [{', '.join(names)}], got {_short(value)}")
+    if len(value) != len(names):
+        raise FormatError(
+            path,
+            None,
+            f"{key}: expected {len(names)} numbers [{', '.join(names)}], got {len(value)}: "
+            f"{_short(value)}",
+        )
+    return [_number(v, f"{key}[{i}]", path) for i, v in enumerate(value)]
+
+
+def _point(value: Any, names: tuple[str, ...], key: str, path: object) -> list[float]:
+    """A vector whose first entries are coordinates [m] within the plausible world."""
+    v = _vector(value, names, key, path)
+    coords = [x for x, name in zip(v, names, strict=True) if not name.startswith("theta")]
+    bad = first_implausible(coords, MAX_COORDINATE_M)
+    if bad is not None:
+        raise FormatError(
+            path, None, f"{key}: coordinate {bad:g} m is beyond +-{MAX_COORDINATE_M:g} m"
+        )
+    return v
+
+
+def _rows(value: Any, names: tuple[str, ...], key: str, path: object) -> FloatArray:
+    """A list of points, each named ``key[i]`` in errors; (K, len(names))."""
+    if isinstance(value, str | bytes) or not isinstance(value, Sequence):
+        raise FormatError(path, None, f"{key}: expected a list of [{', '.join(names)}] rows")
+    rows = [_point(row, names, f"{key}[{i}]", path) for i, row in enumerate(value)]
+    return np.array(rows, dtype=float).reshape(-1, len(names))
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _text(data: Mapping[str, Any], key: str, default: str, path: object) -> str:
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, str | int | float):
+        raise FormatError(path, None, f"{key}: expected a string, got {_short(value)}")
+    return str(value)
 
 
 def world_from_mapping(data: Mapping[str, Any], name: str, path: object = "<world>") -> World:
-    """Build a world from the YAML/JSON structure documented in this module."""
-    unknown = set(data) - _KEYS
+    """Build a world from the YAML/JSON structure documented in this module.
+
+    Raises
+    ------
+    FormatError
+        Naming ``path`` and the key (``start``, ``goal``, ``walls[3]``, ``path[2][1]``...)
+        of an unknown key, a list of the wrong length, a value that is not a finite number
+        or a coordinate beyond :data:`~mpcteleop._input.MAX_COORDINATE_M` (10 km).
+    """
+    unknown = sorted(map(str, set(data) - _KEYS))
     if unknown:
-        raise FormatError(path, None, f"unknown key(s) {sorted(unknown)}; known: {sorted(_KEYS)}")
+        raise FormatError(path, None, f"unknown key(s) {unknown}; known: {sorted(_KEYS)}")
     if "walls" not in data:
         raise FormatError(path, None, "missing key 'walls'")
-    walls = _array(data["walls"], 4, "walls", path)
+    walls = _rows(data["walls"], ("x1", "y1", "x2", "y2"), "walls", path)
     start = None
     if data.get("start") is not None:
-        s = _array(data["start"], 3, "start", path)[0]
-        start = np.array([s[0], s[1], math.radians(s[2])])
-    goal = None if data.get("goal") is None else _array(data["goal"], 2, "goal", path)[0]
-    route = None if data.get("path") is None else _array(data["path"], 2, "path", path)
+        x, y, theta_deg = _point(data["start"], ("x", "y", "theta_deg"), "start", path)
+        if abs(math.radians(theta_deg)) > MAX_ANGLE_RAD:
+            raise FormatError(path, None, f"start: heading {theta_deg:g} deg is not plausible")
+        start = np.array([x, y, math.radians(theta_deg)])
+    goal = None
+    if data.get("goal") is not None:
+        goal = np.array(_point(data["goal"], ("x", "y"), "goal", path))
+    route = None if data.get("path") is None else _rows(data["path"], ("x", "y"), "path", path)
     if route is not None and route.shape[0] < 2:
         raise FormatError(path, None, "path: needs at least two waypoints")
     return World(
-        name=str(data.get("name", name)),
+        name=_text(data, "name", name, path),
         walls=walls,
         start=start,
         goal=goal,
         path=route,
-        description=str(data.get("description", "")),
+        description=_text(data, "description", "", path),
     )
 
 
@@ -148,23 +208,33 @@ def load_world(path: str | Path) -> World:
             points=np.asarray(m.points, dtype=float).reshape(-1, 2),
             description=f"MobileSim map {path.name}",
         )
+    if path.suffix not in (".json", ".yaml", ".yml"):
+        raise FormatError(path, None, "unknown world format (use .yaml, .yml, .json or .map)")
+    return world_from_mapping(_parse(path, read_text(path)), path.stem, path)
+
+
+def _parse(path: Path, text: str) -> Mapping[str, Any]:
+    """The mapping of a JSON or YAML world file, or a FormatError naming the line."""
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise FormatError(path, None, f"cannot read: {exc.strerror}") from None
-    try:
-        if path.suffix == ".json":
-            data = json.loads(text)
-        elif path.suffix in (".yaml", ".yml"):
-            data = yaml.safe_load(text)
-        else:
-            raise FormatError(path, None, "unknown world format (use .yaml, .yml, .json or .map)")
+        data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
     except json.JSONDecodeError as exc:
         raise FormatError(path, exc.lineno, exc.msg) from None
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = None if mark is None else mark.line + 1
-        raise FormatError(path, line, str(getattr(exc, "problem", exc))) from None
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise FormatError(path, _yaml_line(exc, text), problem) from None
+    except ValueError as exc:  # YAML builds dates itself: 2001-02-30 fails in datetime
+        raise FormatError(path, None, f"invalid value: {exc}") from None
+    except RecursionError:  # the parsers recurse once per nesting level
+        raise FormatError(path, None, "nested too deeply to be a world file") from None
     if not isinstance(data, Mapping):
         raise FormatError(path, None, "expected a mapping with at least 'walls'")
-    return world_from_mapping(data, path.stem, path)
+    return data
+
+
+def _yaml_line(exc: yaml.YAMLError, text: str) -> int | None:
+    """The 1-based line of a YAML error: its mark, or the reader's character position."""
+    mark = getattr(exc, "problem_mark", None)
+    if mark is not None:
+        return int(mark.line) + 1
+    position = getattr(exc, "position", None)  # a ReaderError (a control character)
+    return None if position is None else text.count("\n", 0, int(position)) + 1
