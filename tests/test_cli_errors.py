@@ -162,7 +162,7 @@ BAD_PARAMS = {
     "mpc.horizon_steps": "[mpc]\nhorizon_steps = 10000\n",  # MemoryError before the limit
     "mpc.latency_s": "[mpc]\nlatency_s = 1e9\n",  # silently no assistance before
     "sim.tick_s": "[sim]\ntick_s = 1.0\n",
-    "sonar.units[0]": "[sonar]\nunits = [[0.069, 0.136, nan]]\n",  # a blind robot before
+    "sonar.units[0][2]": "[sonar]\nunits = [[0.069, 0.136, nan]]\n",  # a blind robot before
 }
 
 
@@ -176,7 +176,7 @@ def _bad_params(tmp_path: Path, key: str) -> Path:
 def test_params_limits_name_file_and_dotted_key(tmp_path: Path, key: str) -> None:
     f = _bad_params(tmp_path, key)
     args, out = _command("simulate", tmp_path)
-    _refused(_cli(*args, "--params", str(f)), f"{f}: {key} must be")
+    _refused(_cli(*args, "--params", str(f)), f"{f}: {key}", "must be")
     assert not out.exists()
 
 
