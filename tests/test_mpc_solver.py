@@ -189,3 +189,21 @@ def test_failed_solve_fallback_policy(fallback: str) -> None:
     # the brake.
     colliding = replace(result, status=Status.FAILED, collision_violation_m=0.1)
     np.testing.assert_array_equal(mpc._fallback_plan(problem, starts, colliding), brake)
+
+
+def test_warm_start_follows_the_solve_rate() -> None:
+    # E19: after about T_s the previous plan is shifted by one step; solved again within
+    # half a step (a faster solve rate) it is continued as it is.
+    from mpcteleop.config import preset
+
+    mpc = MpcAssistance(preset("default"), "segments")
+    obs = _wall_ahead_observation()
+    mpc.step(obs)
+    plan = mpc.plan
+    assert plan is not None
+    problem = mp.build_problem(mpc.observe(obs), mpc.model, mpc.mpc, "segments")
+    soon = mpc.starts(problem, obs.t_s + 0.02)
+    later = mpc.starts(problem, obs.t_s + mpc.mpc.step_s)
+    assert soon.shape[0] == 3 and later.shape[0] == 4
+    np.testing.assert_array_equal(soon[2], plan)
+    np.testing.assert_array_equal(later[2], mp.shift_plan(plan))
