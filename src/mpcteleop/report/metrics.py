@@ -63,6 +63,7 @@ def run_metrics(trace: Trace) -> dict[str, Any]:
     f_c_norm = np.linalg.norm(f_c, axis=1)
     active = f_c_norm > FORCE_ACTIVE_N
     cos = cos_nu(f_c, trace["f_m"])
+    cos_active = cos[active & np.isfinite(cos)]  # cos nu is undefined where f_m = 0
     solve_ms = trace["mpc_solve_ms"]
     status = trace["mpc_status"]
     track = tracking_error(trace)
@@ -82,7 +83,7 @@ def run_metrics(trace: Trace) -> dict[str, Any]:
         "f_c_mean_n": float(f_c_norm.mean()),
         "f_c_p95_n": float(np.percentile(f_c_norm, 95)),
         "intervention_time_s": float(active.sum() * dt),
-        "cos_nu_mean_active": float(np.nanmean(cos[active])) if active.any() else None,
+        "cos_nu_mean_active": float(cos_active.mean()) if cos_active.size else None,
         "operator_effort_n": float(np.linalg.norm(trace["f_m"][:, :2], axis=1).mean()),
         "mpc_solves": int(solve_ms.size),
         "mpc_infeasible": int(np.count_nonzero(status == Status.SOFT)),
