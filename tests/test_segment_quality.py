@@ -74,3 +74,37 @@ def test_combined_and_json_ready() -> None:
     json.dumps(d)
     bare = segment_quality(SEGS).to_dict()
     assert bare["n_segments"] == 5 and bare["precision"] is None
+
+
+def test_near_duplicate_share_known_answers() -> None:
+    from mpcteleop.report.segment_quality import near_duplicate_share
+
+    base = np.array([[0.0, 0.0, 2.0, 0.0]])
+    copy = np.array([[0.5, 0.03, 1.5, 0.03]])  # 3 cm off, overlapping
+    far = np.array([[0.5, 0.09, 1.5, 0.09]])  # 9 cm off (6 cm from the copy)
+    beyond = np.array([[2.1, 0.0, 3.0, 0.0]])  # collinear, not overlapping
+    turned = np.array([[0.5, 0.0, 1.5, math.tan(math.radians(5.0))]])  # 5 degrees
+    assert near_duplicate_share(np.concatenate((base, copy))) == 1.0
+    assert near_duplicate_share(np.concatenate((copy[:, [2, 3, 0, 1]], base))) == 1.0
+    for other in (far, beyond, turned):
+        assert near_duplicate_share(np.concatenate((base, other))) == 0.0
+    assert near_duplicate_share(np.concatenate((base, copy, far, beyond))) == 0.5
+    assert near_duplicate_share(np.zeros((0, 4))) is None
+
+
+def test_length_scores_known_answers() -> None:
+    from mpcteleop.report.segment_quality import length_scores
+
+    walls = np.array([[0.0, 0.0, 4.0, 0.0]])
+    segs = np.array([[1.0, 0.0, 3.0, 0.0], [1.0, 1.0, 3.0, 1.0]])  # on the wall; 1 m off
+    sensed = np.column_stack((np.linspace(0.0, 2.0, 201), np.zeros(201)))  # x in [0, 2]
+    corridor = np.array([[0.0, 1.2], [4.0, 1.2]])  # the robot drove along y = 1.2
+    ls = length_scores(segs, walls, sensed, corridor=corridor, corridor_radius_m=0.25)
+    assert math.isclose(ls.total_length_m, 4.0)
+    assert math.isclose(ls.precision or 0, 0.5, abs_tol=1e-9)
+    # Sensed: x in [0, 2] grown at x = 2 by the tolerance plus half a bin (6 cm; the wall
+    # starts at 0). Covered of it: [1, 2.06] grown at x = 1 by the tolerance (5 cm).
+    assert math.isclose(ls.sensed_length_m or 0, 2.06, abs_tol=0.021)
+    assert math.isclose(ls.recall or 0, 1.11 / 2.06, abs_tol=0.011)
+    assert math.isclose(ls.phantom_share or 0, 0.5, abs_tol=1e-9)
+    assert math.isclose(ls.endpoint_error_m or 0, 0.5)  # median of 0, 0, 1, 1

@@ -30,7 +30,15 @@ from numpy.typing import NDArray
 
 from ..geometry import FloatArray, point_segment_distance
 
-__all__ = ["SegmentQuality", "consistency", "evaluate_against_walls", "segment_quality"]
+__all__ = [
+    "LengthScores",
+    "SegmentQuality",
+    "consistency",
+    "evaluate_against_walls",
+    "length_scores",
+    "near_duplicate_share",
+    "segment_quality",
+]
 
 _CHUNK = 4096  # rows per block of the (rows, walls) distance matrices
 _GRID_M = 1.0  # grid cell of the point-to-segment join in consistency [m]
@@ -234,3 +242,133 @@ def segment_quality(
     fields = q.to_dict()
     fields.update(consistency=consistency(segs, lp, dist_tol_m=dist_tol_m), n_consistency_points=n)
     return SegmentQuality(**fields)  # type: ignore[arg-type]
+
+
+# ----------------------------------------------------------------- length-based scores
+def _samples(segments: FloatArray, step_m: float) -> tuple[FloatArray, FloatArray]:
+    """Points every ``step_m`` along each segment (bin centres) and the length each stands for."""
+    s = np.asarray(segments, dtype=float).reshape(-1, 4)
+    length = np.hypot(s[:, 2] - s[:, 0], s[:, 3] - s[:, 1])
+    n = np.maximum(1, np.ceil(length / step_m).astype(np.int64))
+    seg = np.repeat(np.arange(s.shape[0]), n)
+    k = np.arange(seg.size) - np.repeat(np.cumsum(n) - n, n)
+    f = ((k + 0.5) / n[seg])[:, None]
+    pts = s[seg, 0:2] + f * (s[seg, 2:4] - s[seg, 0:2])
+    return pts, (length / n)[seg]
+
+
+def near_duplicate_share(
+    segments: FloatArray, *, angle_tol_deg: float = 3.0, dist_tol_m: float = 0.05
+) -> float | None:
+    """Share of segments (S, 4) [m] that have a near-copy.
+
+    Segments i and j are near-copies when their acute angle is at most ``angle_tol_deg``,
+    both end points of the shorter lie within ``dist_tol_m`` of the longer's line, and the
+    shorter's projection on the longer overlaps it over a positive length. None if S = 0.
+    """
+    s = np.asarray(segments, dtype=float).reshape(-1, 4)
+    n = s.shape[0]
+    if n == 0:
+        return None
+    d = s[:, 2:4] - s[:, 0:2]
+    length = np.hypot(d[:, 0], d[:, 1])
+    u = d / np.maximum(length, 1e-12)[:, None]
+    sin_tol = math.sin(math.radians(angle_tol_deg))
+    copy = np.zeros(n, bool)
+    for lo in range(0, n, 512):
+        i = np.arange(lo, min(n, lo + 512))  # the reference (longer) segment of a pair
+        rel1 = s[None, :, 0:2] - s[i, None, 0:2]  # other segments' ends relative to i
+        rel2 = s[None, :, 2:4] - s[i, None, 0:2]
+        ui = u[i, None, :]
+        off1 = np.abs(rel1[..., 0] * ui[..., 1] - rel1[..., 1] * ui[..., 0])
+        off2 = np.abs(rel2[..., 0] * ui[..., 1] - rel2[..., 1] * ui[..., 0])
+        t1 = (rel1 * ui).sum(-1)
+        t2 = (rel2 * ui).sum(-1)
+        overlap = np.minimum(np.maximum(t1, t2), length[i, None]) - np.maximum(
+            np.minimum(t1, t2), 0.0
+        )
+        cross = np.abs(u[i, None, 0] * u[None, :, 1] - u[i, None, 1] * u[None, :, 0])
+        idx = np.arange(n)[None, :]
+        shorter = (length[None, :] < length[i, None]) | (
+            (length[None, :] == length[i, None]) & (idx > i[:, None])
+        )
+        pair = shorter & (cross <= sin_tol) & (off1 <= dist_tol_m) & (off2 <= dist_tol_m)
+        pair &= overlap > 1e-9
+        ii, jj = np.nonzero(pair)
+        copy[i[ii]] = True
+        copy[jj] = True
+    return float(copy.mean())
+
+
+@dataclass(frozen=True, slots=True)
+class LengthScores:
+    """Length-based quality of segments against walls; see :func:`length_scores`.
+
+    Attributes
+    ----------
+    total_length_m : summed segment length [m]
+    precision : share of the segment length within the tolerance of a wall
+    recall : share of the sensed wall length within the tolerance of a segment
+    sensed_length_m : wall length the sensor saw [m]
+    endpoint_error_m : median distance of the segment end points from the nearest wall [m]
+    phantom_share : share of the segment length inside the driven corridor (None without it)
+    """
+
+    total_length_m: float
+    precision: float | None
+    recall: float | None
+    sensed_length_m: float | None
+    endpoint_error_m: float | None
+    phantom_share: float | None
+
+
+def length_scores(
+    segments: FloatArray,
+    walls: FloatArray,
+    sensed_points: FloatArray | None = None,
+    *,
+    corridor: FloatArray | None = None,
+    corridor_radius_m: float = 0.25,
+    dist_tol_m: float = 0.05,
+    step_m: float = 0.02,
+) -> LengthScores:
+    """Precision and recall by length, end-point error and phantom length.
+
+    Parameters
+    ----------
+    segments : (S, 4) extracted segments [m]
+    walls : (M, 4) ground-truth walls [m]
+    sensed_points : (N, 2) wall points the sensor saw [m]; a wall bin of ``step_m`` is
+        sensed when one lies within ``dist_tol_m`` of the wall and projects into it
+    corridor : (K, 2) positions the robot drove through [m], a polyline; the disc of
+        ``corridor_radius_m`` swept along it is free space the robot occupied, so segment
+        length inside it is a phantom wall
+    """
+    s = np.asarray(segments, dtype=float).reshape(-1, 4)
+    w = np.asarray(walls, dtype=float).reshape(-1, 4)
+    pts, dl = _samples(s, step_m)
+    total = float(dl.sum())
+    precision = endpoint = None
+    if s.shape[0] and w.shape[0]:
+        precision = float(dl[_near_any(pts, w, dist_tol_m)].sum() / total) if total > 0 else None
+        ends = s.reshape(-1, 2)
+        blocks = np.array_split(ends, 1 + ends.shape[0] // 2048)
+        near = [point_segment_distance(e, w).min(axis=1) for e in blocks]
+        endpoint = float(np.median(np.concatenate(near)))
+    recall = sensed_len = None
+    if sensed_points is not None and w.shape[0]:
+        bins, bl = _samples(w, step_m)
+        sp = np.asarray(sensed_points, dtype=float).reshape(-1, 2)
+        sp = sp[np.isfinite(sp).all(axis=1)]
+        # A bin is sensed when a sensed point lies within tol of the bin's centre along the
+        # wall: the join of bin centres and points, with the tolerance grown by half a bin.
+        seen = _near_any(bins, np.concatenate((sp, sp), axis=1), dist_tol_m + step_m / 2)
+        sensed_len = float(bl[seen].sum())
+        covered = _near_any(bins[seen], s, dist_tol_m)
+        recall = float(bl[seen][covered].sum() / sensed_len) if sensed_len > 0 else None
+    phantom = None
+    if corridor is not None and total > 0:
+        c = np.asarray(corridor, dtype=float).reshape(-1, 2)
+        poly = np.concatenate((c[:-1], c[1:]), axis=1) if c.shape[0] > 1 else np.tile(c, 2)
+        phantom = float(dl[_near_any(pts, poly, corridor_radius_m)].sum() / total)
+    return LengthScores(total, precision, recall, sensed_len, endpoint, phantom)
