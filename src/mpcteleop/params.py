@@ -235,6 +235,26 @@ class MapperParams:
 
     ``membership_tol_m`` is the distance under which a new point belongs to a stored segment
     (Table 5.3 line 1, E11); the thesis gives no value, the default is Res_rho.
+
+    ``extractor`` selects the segment extractor of the loop: 'thesis' (Table 5.3 as
+    printed, E11, E12, E24) or 'default' (:mod:`mpcteleop.mapping.segments`: explained
+    echoes absorbed, collinear overlaps merged, gaps split, least-squares ends, weighted
+    echoes, a confidence per segment). Its parameters (unused by 'thesis'):
+
+    * ``fit_tol_m`` (0.05): largest residual of a supporting echo [m];
+    * ``max_gap_m`` (0.35): largest gap between consecutive supporting echoes along a
+      segment [m] (a doorway is wider, sonar echoes of a wall passed at 1 m/s and 5 Hz are
+      0.2 m apart);
+    * ``seed_window_m`` (1.0): half-length of the window a new echo seeds a line in [m];
+    * ``merge_angle_deg`` (3.0), ``merge_dist_m`` (0.05): collinear overlapping segments
+      closer than these merge (the near-duplicate definition of the segment quality);
+    * ``range_std_m`` (0.01), ``range_std_per_m`` (0.01), ``bearing_std_deg`` (2.0): the
+      echo uncertainty sigma_r = range_std_m + range_std_per_m R and the bearing error
+      that set each echo's weight (Tardós et al., 2002);
+    * ``min_confidence`` (3.0): the loop's adapter hands the MPC only the segments whose
+      confidence (weighted support, in head-on echoes at 1 m) reaches this;
+    * ``buffer_echoes`` (1024), ``max_segments`` (4096): memory bounds (unexplained echoes
+      kept; segments kept, the least confident dropped first).
     """
 
     n_sample: int = 30
@@ -243,6 +263,18 @@ class MapperParams:
     res_rho_m: float = 0.04
     res_theta_deg: float = 2.0
     membership_tol_m: float = 0.04
+    extractor: Literal["thesis", "default"] = "thesis"
+    fit_tol_m: float = 0.05
+    max_gap_m: float = 0.35
+    seed_window_m: float = 1.0
+    merge_angle_deg: float = 3.0
+    merge_dist_m: float = 0.05
+    range_std_m: float = 0.01
+    range_std_per_m: float = 0.01
+    bearing_std_deg: float = 2.0
+    min_confidence: float = 3.0
+    buffer_echoes: int = 1024
+    max_segments: int = 4096
 
     def __post_init__(self) -> None:
         for name in ("n_sample", "n_thr"):
@@ -251,6 +283,17 @@ class MapperParams:
                 raise ConfigError(f"{name} must be an integer >= 1, got {v!r}")
         for name in ("l_thr_m", "res_rho_m", "res_theta_deg", "membership_tol_m"):
             _positive(name, getattr(self, name))
+        _choice("extractor", self.extractor, ("thesis", "default"))
+        for name in ("fit_tol_m", "max_gap_m", "seed_window_m", "merge_dist_m", "range_std_m"):
+            _positive(name, getattr(self, name))
+        for name in ("range_std_per_m", "bearing_std_deg", "min_confidence"):
+            _non_negative(name, getattr(self, name))
+        if not (0.0 <= self.merge_angle_deg < 90.0):
+            raise ConfigError(f"merge_angle_deg must be in [0, 90), got {self.merge_angle_deg!r}")
+        for name, least in (("buffer_echoes", 2 * self.n_thr), ("max_segments", 16)):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and not isinstance(v, bool) and v >= least):
+                raise ConfigError(f"{name} must be an integer >= {least}, got {v!r}")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

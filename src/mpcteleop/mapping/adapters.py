@@ -12,8 +12,10 @@ import numpy as np
 
 from ..geometry import FloatArray
 from ..params import SystemParams
+from ..sonar import transducer_poses, world_points
 from .hough import HoughMapper
 from .points import PointMemory
+from .segments import SegmentExtractor
 
 __all__ = ["ObstacleModelAdapter", "PointsModel", "SegmentsModel", "make_obstacle_model"]
 
@@ -23,7 +25,7 @@ class ObstacleModelAdapter(Protocol):
         """Compile (or load) the kernels of :meth:`push`; the loop calls it before its clock
         starts."""
 
-    def push(self, sweep_points: FloatArray) -> None: ...
+    def push(self, sweep_points: FloatArray, pose: FloatArray | None = None) -> None: ...
     def points(self) -> FloatArray: ...
     def segments(self) -> FloatArray: ...
 
@@ -37,7 +39,7 @@ class PointsModel:
     def warmup(self) -> None:
         return None  # plain numpy: nothing compiled
 
-    def push(self, sweep_points: FloatArray) -> None:
+    def push(self, sweep_points: FloatArray, pose: FloatArray | None = None) -> None:
         self.memory.push(sweep_points)
 
     def points(self) -> FloatArray:
@@ -48,24 +50,63 @@ class PointsModel:
 
 
 class SegmentsModel:
-    """The incremental Hough extractor (Table 5.3); non-finite points (no echo) are skipped."""
+    """The segment extractor chosen by ``params.mapper.extractor``.
+
+    'thesis' is the incremental Hough extractor of Table 5.3 as printed; 'default' the
+    :class:`~mpcteleop.mapping.segments.SegmentExtractor`, told the beam cone and, when
+    :meth:`push` gets the robot pose, where each echo's beam starts (the transducer under
+    the ``sensor`` placement, the robot centre under ``thesis``, E13), and handing out only
+    the segments whose confidence reaches ``min_confidence``. Segments are in the frame of
+    the echoes, so under the thesis placement they sit where (4.15) puts the echoes.
+    Non-finite points (no echo) are skipped.
+    """
 
     def __init__(self, params: SystemParams) -> None:
-        self.mapper = HoughMapper(params.mapper)
+        self.mapper: HoughMapper | SegmentExtractor
+        self._units = transducer_poses(params.sonar.units)
+        self._mode = params.sonar.mode
+        self._min_confidence = params.mapper.min_confidence
+        if params.mapper.extractor == "default":
+            self.mapper = SegmentExtractor(
+                params.mapper,
+                beam_width_deg=params.sonar.beam_width_deg,
+                max_incidence_deg=min(90.0, params.sonar.max_incidence_deg),
+            )
+        else:
+            self.mapper = HoughMapper(params.mapper)
 
     def warmup(self) -> None:
         self.mapper.warmup()
 
-    def push(self, sweep_points: FloatArray) -> None:
-        finite = sweep_points[np.all(np.isfinite(sweep_points), axis=1)]
-        if finite.shape[0]:
-            self.mapper.add_points(finite)
+    def push(self, sweep_points: FloatArray, pose: FloatArray | None = None) -> None:
+        """Feed one sweep (n_units, 2) [m], NaN for no echo; ``pose`` (3,) at the sweep."""
+        pts = np.asarray(sweep_points, dtype=float).reshape(-1, 2)
+        finite = np.all(np.isfinite(pts), axis=1)
+        if not finite.any():
+            return
+        if isinstance(self.mapper, HoughMapper):
+            self.mapper.add_points(pts[finite])
+            return
+        origins = None
+        if pose is not None and pts.shape[0] == self._units.shape[0]:
+            origins = world_points(pose, np.zeros(pts.shape[0]), self._units, self._mode)
+            origins = origins[finite]
+        self.mapper.add_points(pts[finite], origins)
 
     def points(self) -> FloatArray:
         return np.zeros((0, 2))
 
     def segments(self) -> FloatArray:
-        return self.mapper.segments()
+        """(S, 4) segments [m] for the MPC (the confident ones, under 'default')."""
+        if isinstance(self.mapper, HoughMapper):
+            return self.mapper.segments()
+        return self.mapper.segments_with_confidence(self._min_confidence)[:, :4].copy()
+
+    def confidence(self) -> FloatArray:
+        """(S,) confidence of each segment of :meth:`segments` (NThr-reached: inf, thesis)."""
+        if isinstance(self.mapper, HoughMapper):
+            return np.full(self.mapper.n_segments, np.inf)
+        return self.mapper.segments_with_confidence(self._min_confidence)[:, 4].copy()
 
 
 def make_obstacle_model(kind: str, params: SystemParams) -> PointsModel | SegmentsModel | None:

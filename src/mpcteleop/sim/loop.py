@@ -185,7 +185,7 @@ def run(
             sonar_range.append(ranges)
             sonar_points.append(points)
             if mapper is not None:
-                mapper.push(points)
+                mapper.push(points, x_s)
 
         # 2. avoid
         if n % solve_every == 0:

@@ -1,0 +1,324 @@
+"""Compiled kernels of the default segment extractor: echo geometry and segment statistics.
+
+These are the inner loops of :class:`mpcteleop.mapping.segments.SegmentExtractor`; read that
+module first. Plain Python on scalars and arrays, compiled by numba through ``_jit``.
+
+Echo model (Tardós et al., 2002, section 3: a sonar return constrains the reflecting
+surface to be tangent to the arc of radius R about the transducer inside the beam cone):
+for a line with unit normal n and offset c (n . x = c) the *reflection point* of an echo
+(origin o, unit axis b, range R, cone half-width beta) is ``q = o + R e``, where e is the
+direction inside the cone closest to the line's normal u (u = +-n, pointing from o towards
+the line): e = u when the angle between b and u is at most beta (the arc touches the line
+inside the cone), otherwise the cone edge on u's side. The echo explains the line when q
+lies on it within the tolerance and the incidence of e on the line, acos(e . u), is below
+the largest incidence that still returns. With beta = 0 (a laser) q is the measured point.
+An echo with no origin (R = 0) is a bare point: q = p, incidence 0.
+
+Weight (uncertainty along the normal, as in Tardós et al. 2002 and the sensor models
+compared by Nguyen et al., 2007): the range error sigma_r(R) = sigma_0 + k R acts along
+e, the bearing error sigma_b across it, so along the normal
+``sigma_n^2 = (sigma_r cos i)^2 + (R sigma_b sin i)^2`` for incidence i; the weight is
+``min(1, sigma_ref^2 / sigma_n^2)`` with sigma_ref = sigma_r(1 m): an echo met head-on at
+1 m counts 1.
+
+Segment rows ``sf`` (S, NF) float: weight W, weighted mean m (2), weighted scatter about m
+(xx, xy, yy), the extreme supporting points LO, HI (2 each), the fitted unit normal n (2)
+and offset c, the end points (4: projections of LO and HI on the line) and the weighted RMS
+residual; ``si`` (S, NI) int: alive, support count, stamp of the last update, stamp of birth.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from .._jit import jit as _jit
+
+__all__ = [
+    "F_C",
+    "F_HI",
+    "F_LO",
+    "F_M",
+    "F_N",
+    "F_RMS",
+    "F_S",
+    "F_W",
+    "F_X",
+    "I_ALIVE",
+    "I_BORN",
+    "I_COUNT",
+    "I_STAMP",
+    "NF",
+    "NI",
+    "assign_echo",
+    "echo_weight",
+    "merge_around",
+    "reflect",
+    "reflect_u",
+    "seg_add",
+    "seg_derive",
+]
+
+F_W, F_M, F_S, F_LO, F_HI, F_N, F_C, F_X, F_RMS = 0, 1, 3, 6, 8, 10, 12, 13, 17
+NF = 18
+I_ALIVE, I_COUNT, I_STAMP, I_BORN = 0, 1, 2, 3
+NI = 4
+
+
+@_jit
+def reflect_u(
+    px: float,
+    py: float,
+    ox: float,
+    oy: float,
+    r: float,
+    bx: float,
+    by: float,
+    ux: float,
+    uy: float,
+    cos_b: float,
+    sin_b: float,
+    cos_inc: float,
+) -> tuple[float, float, float, bool]:
+    """Reflection point of an echo on a line of normal u (pointing away from the origin).
+
+    Returns ``(qx, qy, cos_i, ok)``: the point [m], the cosine of the incidence of the
+    chosen ray on the line, and whether the echo can come from such a line (module notes).
+    """
+    if r <= 0.0:
+        return px, py, 1.0, True
+    dot = ux * bx + uy * by
+    if dot >= cos_b:
+        return ox + r * ux, oy + r * uy, 1.0, True
+    sg = 1.0 if bx * uy - by * ux >= 0.0 else -1.0
+    ex = bx * cos_b - sg * by * sin_b
+    ey = by * cos_b + sg * bx * sin_b
+    ci = ex * ux + ey * uy
+    return ox + r * ex, oy + r * ey, ci, ci > cos_inc
+
+
+@_jit
+def reflect(
+    px: float,
+    py: float,
+    ox: float,
+    oy: float,
+    r: float,
+    bx: float,
+    by: float,
+    nx: float,
+    ny: float,
+    c: float,
+    cos_b: float,
+    sin_b: float,
+    cos_inc: float,
+) -> tuple[float, float, float, bool]:
+    """:func:`reflect_u` for the line n . x = c, u chosen on the origin's far side."""
+    if r > 0.0 and c - (nx * ox + ny * oy) < 0.0:
+        nx, ny = -nx, -ny
+    return reflect_u(px, py, ox, oy, r, bx, by, nx, ny, cos_b, sin_b, cos_inc)
+
+
+@_jit
+def echo_weight(r: float, cos_i: float, sig0: float, sig_k: float, sig_b: float) -> float:
+    """Weight of an echo of range r [m] met at incidence acos(cos_i); module notes."""
+    sr = sig0 + sig_k * r
+    ref = sig0 + sig_k
+    s2 = (sr * cos_i) ** 2 + (r * sig_b) ** 2 * max(0.0, 1.0 - cos_i * cos_i)
+    if s2 <= ref * ref:
+        return 1.0
+    return ref * ref / s2
+
+
+@_jit
+def seg_derive(sf: Any, k: int) -> None:
+    """Line (total least squares of the weighted scatter), end points and RMS of row k."""
+    sxx, sxy, syy = sf[k, F_S], sf[k, F_S + 1], sf[k, F_S + 2]
+    a = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    dx, dy = math.cos(a), math.sin(a)
+    if (sf[k, F_HI] - sf[k, F_LO]) * dx + (sf[k, F_HI + 1] - sf[k, F_LO + 1]) * dy < 0.0:
+        dx, dy = -dx, -dy
+    mx, my = sf[k, F_M], sf[k, F_M + 1]
+    sf[k, F_N] = -dy
+    sf[k, F_N + 1] = dx
+    sf[k, F_C] = -dy * mx + dx * my
+    tl = (sf[k, F_LO] - mx) * dx + (sf[k, F_LO + 1] - my) * dy
+    th = (sf[k, F_HI] - mx) * dx + (sf[k, F_HI + 1] - my) * dy
+    sf[k, F_X] = mx + tl * dx
+    sf[k, F_X + 1] = my + tl * dy
+    sf[k, F_X + 2] = mx + th * dx
+    sf[k, F_X + 3] = my + th * dy
+    half = 0.5 * (sxx + syy)
+    disc = math.sqrt((0.5 * (sxx - syy)) ** 2 + sxy * sxy)
+    w = sf[k, F_W]
+    sf[k, F_RMS] = math.sqrt(max(0.0, half - disc) / w) if w > 0.0 else 0.0
+
+
+@_jit
+def seg_add(sf: Any, si: Any, k: int, qx: float, qy: float, w: float, stamp: int) -> bool:
+    """Add a supporting point to row k (weighted Welford update); True if an end moved."""
+    dx, dy = sf[k, F_N + 1], -sf[k, F_N]  # direction
+    mx, my = sf[k, F_M], sf[k, F_M + 1]
+    t = (qx - mx) * dx + (qy - my) * dy
+    tl = (sf[k, F_X] - mx) * dx + (sf[k, F_X + 1] - my) * dy
+    th = (sf[k, F_X + 2] - mx) * dx + (sf[k, F_X + 3] - my) * dy
+    moved = False
+    if t < tl:
+        sf[k, F_LO], sf[k, F_LO + 1] = qx, qy
+        moved = True
+    elif t > th:
+        sf[k, F_HI], sf[k, F_HI + 1] = qx, qy
+        moved = True
+    w_new = sf[k, F_W] + w
+    ex, ey = qx - mx, qy - my
+    nmx, nmy = mx + w / w_new * ex, my + w / w_new * ey
+    sf[k, F_S] += w * ex * (qx - nmx)
+    sf[k, F_S + 1] += w * ex * (qy - nmy)
+    sf[k, F_S + 2] += w * ey * (qy - nmy)
+    sf[k, F_M], sf[k, F_M + 1] = nmx, nmy
+    sf[k, F_W] = w_new
+    si[k, I_COUNT] += 1
+    si[k, I_STAMP] = stamp
+    seg_derive(sf, k)
+    return moved
+
+
+@_jit
+def _mergeable(sf: Any, a: int, b: int, sin_tol: float, dist_tol: float, gap: float) -> bool:
+    """Collinear within the angle, the shorter's ends within dist_tol of the longer's line,
+    and their extents overlapping or apart by at most ``gap`` along it."""
+    la = math.hypot(sf[a, F_X + 2] - sf[a, F_X], sf[a, F_X + 3] - sf[a, F_X + 1])
+    lb = math.hypot(sf[b, F_X + 2] - sf[b, F_X], sf[b, F_X + 3] - sf[b, F_X + 1])
+    if lb > la:
+        a, b = b, a
+        la = lb
+    nx, ny, c = sf[a, F_N], sf[a, F_N + 1], sf[a, F_C]
+    if abs(nx * sf[b, F_N + 1] - ny * sf[b, F_N]) > sin_tol:
+        return False
+    t = [0.0, 0.0]
+    for e in range(2):
+        x, y = sf[b, F_X + 2 * e], sf[b, F_X + 2 * e + 1]
+        if abs(nx * x + ny * y - c) > dist_tol:
+            return False
+        t[e] = (x - sf[a, F_X]) * ny - (y - sf[a, F_X + 1]) * nx  # along a, 0 at its first end
+    lo, hi = min(t[0], t[1]), max(t[0], t[1])
+    return lo <= la + gap and hi >= -gap
+
+
+@_jit
+def _merge(sf: Any, si: Any, a: int, b: int) -> None:
+    """Merge row b into row a (Chan et al.'s pooled scatter); b dies."""
+    ends = (
+        (sf[a, F_LO], sf[a, F_LO + 1]),
+        (sf[a, F_HI], sf[a, F_HI + 1]),
+        (sf[b, F_LO], sf[b, F_LO + 1]),
+        (sf[b, F_HI], sf[b, F_HI + 1]),
+    )
+    wa, wb = sf[a, F_W], sf[b, F_W]
+    w = wa + wb
+    dx, dy = sf[b, F_M] - sf[a, F_M], sf[b, F_M + 1] - sf[a, F_M + 1]
+    f = wa * wb / w
+    sf[a, F_S] += sf[b, F_S] + f * dx * dx
+    sf[a, F_S + 1] += sf[b, F_S + 1] + f * dx * dy
+    sf[a, F_S + 2] += sf[b, F_S + 2] + f * dy * dy
+    sf[a, F_M] += dx * wb / w
+    sf[a, F_M + 1] += dy * wb / w
+    sf[a, F_W] = w
+    seg_derive(sf, a)  # the pooled line, oriented along a's old LO -> HI
+    ux, uy = sf[a, F_N + 1], -sf[a, F_N]
+    tmin, tmax = math.inf, -math.inf
+    lox = loy = hix = hiy = 0.0
+    for j in range(4):  # the new extremes among the four old ones
+        x, y = ends[j]
+        t = x * ux + y * uy
+        if t < tmin:
+            tmin, lox, loy = t, x, y
+        if t > tmax:
+            tmax, hix, hiy = t, x, y
+    sf[a, F_LO], sf[a, F_LO + 1], sf[a, F_HI], sf[a, F_HI + 1] = lox, loy, hix, hiy
+    si[a, I_COUNT] += si[b, I_COUNT]
+    si[a, I_STAMP] = max(si[a, I_STAMP], si[b, I_STAMP])
+    si[a, I_BORN] = min(si[a, I_BORN], si[b, I_BORN])
+    si[b, I_ALIVE] = 0
+    seg_derive(sf, a)
+
+
+@_jit
+def merge_around(
+    sf: Any, si: Any, n_seg: int, k: int, sin_tol: float, dist_tol: float, gap: float
+) -> int:
+    """Merge row k with every row it is mergeable with, repeatedly; return k's final row."""
+    again = True
+    while again:
+        again = False
+        for j in range(n_seg):
+            if j == k or si[j, I_ALIVE] == 0:
+                continue
+            if _mergeable(sf, k, j, sin_tol, dist_tol, gap):
+                a, b = min(j, k), max(j, k)
+                _merge(sf, si, a, b)
+                k = a
+                again = True
+                break
+    return k
+
+
+@_jit
+def assign_echo(
+    px: float,
+    py: float,
+    ox: float,
+    oy: float,
+    r: float,
+    bx: float,
+    by: float,
+    sf: Any,
+    si: Any,
+    n_seg: int,
+    tol: float,
+    gap: float,
+    cos_b: float,
+    sin_b: float,
+    cos_inc: float,
+    hint: int,
+) -> tuple[int, float, float, float]:
+    """The live segment that best explains an echo, or -1.
+
+    An echo is explained by a segment when its reflection point lies within ``tol`` of the
+    segment's line and projects on the segment or at most ``gap`` beyond an end (so a
+    segment only grows by contiguous support). The smallest residual wins, ties the lowest
+    row; but the row ``hint`` (the one that explained the previous echo, or -1) is tried
+    first and kept without a search when its residual is at most half the tolerance, as
+    consecutive echoes of a scan mostly lie on one wall. Returns ``(row, qx, qy, cos_i)``.
+    """
+    margin = tol + gap + r * sin_b
+    best = -1
+    best_r = math.inf
+    bqx = bqy = bci = 0.0
+    for kk in range(-1, n_seg):
+        k = hint if kk < 0 else kk
+        if k < 0 or k >= n_seg or si[k, I_ALIVE] == 0 or (kk >= 0 and k == hint):
+            continue
+        x1, y1, x2, y2 = sf[k, F_X], sf[k, F_X + 1], sf[k, F_X + 2], sf[k, F_X + 3]
+        if (
+            px < min(x1, x2) - margin
+            or px > max(x1, x2) + margin
+            or py < min(y1, y2) - margin
+            or py > max(y1, y2) + margin
+        ):
+            continue
+        nx, ny, c = sf[k, F_N], sf[k, F_N + 1], sf[k, F_C]
+        qx, qy, ci, ok = reflect(px, py, ox, oy, r, bx, by, nx, ny, c, cos_b, sin_b, cos_inc)
+        if not ok:
+            continue
+        res = abs(nx * qx + ny * qy - c)
+        if res > tol or res >= best_r:
+            continue
+        t = (qx - x1) * ny - (qy - y1) * nx
+        length = (x2 - x1) * ny - (y2 - y1) * nx
+        if t < -gap or t > length + gap:
+            continue
+        best, best_r, bqx, bqy, bci = k, res, qx, qy, ci
+        if kk < 0 and res <= 0.5 * tol:
+            break  # the hint explains it well: no search
+    return best, bqx, bqy, bci
