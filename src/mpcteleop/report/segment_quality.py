@@ -275,8 +275,8 @@ def near_duplicate_share(
     u = d / np.maximum(length, 1e-12)[:, None]
     sin_tol = math.sin(math.radians(angle_tol_deg))
     copy = np.zeros(n, bool)
-    for lo in range(0, n, 512):
-        i = np.arange(lo, min(n, lo + 512))  # the reference (longer) segment of a pair
+    for lo in range(0, n, 128):
+        i = np.arange(lo, min(n, lo + 128))  # the reference (longer) segment of a pair
         rel1 = s[None, :, 0:2] - s[i, None, 0:2]  # other segments' ends relative to i
         rel2 = s[None, :, 2:4] - s[i, None, 0:2]
         ui = u[i, None, :]
