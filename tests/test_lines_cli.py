@@ -99,3 +99,19 @@ def test_registers_on_a_subparsers_object() -> None:
     args = parser.parse_args(["lines", "x.map", "--sonar-like", "--max-scans", "5"])
     assert args.func is run_lines and args.sonar_like and args.max_scans == 5
     assert args.file == Path("x.map") and args.out == Path("lines_out")
+
+
+def test_default_extractor_on_a_trace_says_what_it_shows(
+    tmp_path: Path, rng: np.random.Generator
+) -> None:
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    np.savez(run_dir / "trace.npz", sonar_points=_sweeps(rng), walls=ROOM)
+    out = tmp_path / "out"
+    args = ["lines", str(run_dir), "--out", str(out), "--extractor", "default"]
+    assert cli_main(args) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["extractor"] == "default"
+    assert "placement" in metrics and metrics["near_duplicates"] == 0.0
+    assert metrics["precision_length"] > 0.95 and metrics["recall"] > 0.8
+    assert (out / "segments.png").read_bytes()[:4] == b"\x89PNG"

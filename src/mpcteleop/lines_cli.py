@@ -1,6 +1,6 @@
-"""``mpcteleop lines``: extract Hough segments (Table 5.3) from a log, a map or a trace.
+"""``mpcteleop lines``: extract line segments (Table 5.3 or the default) from a log, map or trace.
 
-``mpcteleop lines FILE [--sonar-like] [--out DIR] [--max-scans N]`` where FILE is
+``mpcteleop lines FILE [--sonar-like] [--extractor E] [--out DIR] [--max-scans N]``, FILE
 
 * a CARMEN log (``.log`` or ``.log.gz``): every beam of every scan, or with ``--sonar-like``
   the beams nearest the 8 P3-DX sonar headings cut at 1.7 m (the thesis's setting);
@@ -9,7 +9,13 @@
 * a saved trace (a folder holding ``trace.npz``, or the ``.npz`` itself): its
   ``sonar_points`` (M, 8, 2), with ``walls`` (W, 4) as ground truth when present.
 
-Points are fed to the extractor frame by frame (a scan, a sweep). Writes ``segments.json``
+Points are fed to the extractor frame by frame (a scan, a sweep): ``--extractor thesis``
+(Table 5.3 as printed) or ``default`` (:mod:`mpcteleop.mapping.segments`, told the beam
+origins of a trace); without the option, ``[mapper] extractor`` of the parameters decides.
+The segments are in the frame of the points: a CARMEN log's and a thesis-placement trace's
+points are placed by (4.15) (E13), a sensor-placement trace's from the transducers;
+``metrics.json`` and the plot's title say which, and the plot's legend carries the quality
+figures. Writes ``segments.json``
 (a list of ``{x1, y1, x2, y2}`` in metres, world frame), ``metrics.json`` and
 ``segments.png`` into ``--out``, and prints the metrics: ground-truth precision and recall
 when there are walls, and otherwise the online consistency (the share of each sampled
@@ -20,10 +26,12 @@ frame's points already within 5 cm of the segments found before it; see
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -66,6 +74,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
         help="use only the first N scans or sweeps")  # fmt: skip
     add("--clear-explained", action="store_true",
         help="also clear the cells a new segment explains (not the thesis's rule)")  # fmt: skip
+    add("--extractor", choices=("thesis", "default"), default=None,
+        help="thesis: Table 5.3 as printed; default: the default extractor "
+             "(default: [mapper] extractor of the parameters)")  # fmt: skip
     add("--line-step", type=_line_step, default=0.02, metavar="M",
         help="sampling step along LINES of a map without DATA [m] (default 0.02, "
              f"at least {MIN_LINE_STEP_M})")  # fmt: skip
@@ -135,7 +146,44 @@ def _load(args: argparse.Namespace) -> tuple[FloatArray, FloatArray | None, str]
     raise FormatError(path, None, "unknown input type (use .log, .log.gz, .map, .npz or a folder)")
 
 
-def _plot(out: Path, pts: FloatArray, segs: FloatArray, walls: FloatArray | None) -> None:
+def _placement(args: argparse.Namespace, label: str) -> tuple[str, FloatArray | None]:
+    """Where the echoes are placed (E13), and for a trace the beam origins (M, n, 2)."""
+    if label != "trace":
+        where = "map points" if label.startswith("map") else "scan pose + range (4.15)"
+        return where, None
+    path: Path = args.file
+    folder = path if path.is_dir() else path.parent
+    try:
+        manifest = json.loads((folder / "manifest.json").read_text())
+        sonar = manifest["params"]["sonar"]
+        mode: Literal["thesis", "sensor"] = "sensor" if sonar["mode"] == "sensor" else "thesis"
+        with np.load(folder / "trace.npz", allow_pickle=False) as z:
+            t, x_s, sonar_t = z["t"], z["x_s"], z["sonar_t"]
+    except (OSError, KeyError, ValueError, TypeError):
+        return "unknown placement (no manifest)", None
+    from .sonar import transducer_poses, world_points
+
+    units = transducer_poses([tuple(u) for u in sonar["units"]])
+    idx = np.clip(np.searchsorted(t, sonar_t - 1e-9), 0, t.shape[0] - 1)
+    origins = np.stack([world_points(x_s[i], np.zeros(units.shape[0]), units, mode) for i in idx])
+    where = ("thesis placement: echoes from the robot centre (4.15), E13" if mode == "thesis"
+             else "sensor placement: echoes from the transducers (world frame)")  # fmt: skip
+    return where, origins[: args.max_scans]
+
+
+def _legend(m: dict[str, Any]) -> str:
+    """The quality figures of the metrics, one a line, for the plot's legend."""
+    text = f"{m['segments']} segments, {m['total_length_m']:.1f} m"
+    names = {"near_duplicates": "near-duplicates", "consistency_online": "consistency (online)",
+             "precision_length": "precision (length, 5 cm)", "recall": "recall"}  # fmt: skip
+    for key, name in names.items():
+        if m.get(key) is not None:
+            text += f"\n{name} {m[key]:.2f}"
+    return text
+
+
+def _plot(out: Path, pts: FloatArray, segs: FloatArray, walls: FloatArray | None,
+          title: str = "", legend: str = "") -> None:  # fmt: skip
     import matplotlib
 
     matplotlib.use("Agg")
@@ -145,16 +193,19 @@ def _plot(out: Path, pts: FloatArray, segs: FloatArray, walls: FloatArray | None
     fig, ax = plt.subplots(figsize=(9, 7))
     if pts.shape[0] > 200_000:
         pts = pts[:: pts.shape[0] // 200_000 + 1]
-    ax.plot(pts[:, 0], pts[:, 1], ",", color="0.6")
+    ax.plot(pts[:, 0], pts[:, 1], ",", color="0.6", label="points")
     if walls is not None and walls.shape[0]:
-        ax.add_collection(LineCollection(list(walls.reshape(-1, 2, 2)), colors="k", linewidths=0.5))
+        ax.add_collection(LineCollection(list(walls.reshape(-1, 2, 2)), colors="k", linewidths=0.5,
+                                         label="walls (ground truth)"))  # fmt: skip
     colours = plt.get_cmap("tab10")(np.arange(segs.shape[0]) % 10)
-    ax.add_collection(LineCollection(list(segs.reshape(-1, 2, 2)), colors=colours, linewidths=1.5))
+    ax.add_collection(LineCollection(list(segs.reshape(-1, 2, 2)), colors=colours, linewidths=1.5,
+                                     label=legend or "segments"))  # fmt: skip
+    ax.legend(loc="upper left", fontsize=7, framealpha=0.8)
     ax.set_aspect("equal")
     ax.autoscale()
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"{segs.shape[0]} segments")
+    ax.set_title(title or f"{segs.shape[0]} segments", fontsize=9)
     fig.savefig(out, dpi=120, bbox_inches="tight")
     plt.close(fig)
 
@@ -172,7 +223,9 @@ def run_lines(args: argparse.Namespace) -> int:
         (tmp / "metrics.json").write_text(json_text(metrics, indent=1), encoding="utf-8")
         if not args.no_plot:
             pts = frames.reshape(-1, 2)
-            _plot(tmp / "segments.png", pts[np.isfinite(pts).all(axis=1)], segs, walls)
+            title = f"{label}; extractor {metrics['extractor']}; {metrics['placement']}"
+            _plot(tmp / "segments.png", pts[np.isfinite(pts).all(axis=1)], segs, walls, title,
+                  _legend(metrics))  # fmt: skip
     for key, value in metrics.items():
         print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
     return 0
@@ -189,9 +242,24 @@ def _extract(
     from tqdm import tqdm
 
     from .mapping.hough import HoughMapper
-    from .report.segment_quality import consistency, evaluate_against_walls
+    from .mapping.segments import SegmentExtractor
+    from .report.segment_quality import (
+        consistency,
+        evaluate_against_walls,
+        length_scores,
+        near_duplicate_share,
+    )
 
-    mapper = HoughMapper(mapper_params, clear_explained=args.clear_explained)
+    if args.extractor is not None:
+        mapper_params = dataclasses.replace(mapper_params, extractor=args.extractor)
+    placement, origins = _placement(args, label)
+    mapper: HoughMapper | SegmentExtractor
+    if mapper_params.extractor == "default":
+        sonar = label == "trace"  # a trace holds sonar sweeps: 30 degree cones (SonarParams)
+        mapper = SegmentExtractor(mapper_params, beam_width_deg=30.0 if sonar else 0.0,
+                                  max_incidence_deg=60.0 if sonar else 90.0)  # fmt: skip
+    else:
+        mapper = HoughMapper(mapper_params, clear_explained=args.clear_explained)
     stride = max(1, frames.shape[0] // _CONSISTENCY_FRAMES)
     hits = total = 0
     t_map = 0.0
@@ -206,7 +274,10 @@ def _extract(
             if c is not None:
                 hits, total = hits + round(c * n), total + n
         t0 = time.perf_counter()
-        mapper.add_points(f)
+        if isinstance(mapper, SegmentExtractor):
+            mapper.add_points(f, None if origins is None else origins[k])
+        else:
+            mapper.add_points(f)
         t_map += time.perf_counter() - t0
     segs = mapper.segments()
     pts = frames.reshape(-1, 2)
@@ -217,13 +288,20 @@ def _extract(
         "frames": int(frames.shape[0]),
         "points": int(pts.shape[0]),
         "segments": int(segs.shape[0]),
-        "points_discarded_line1": mapper.n_discarded,
-        "points_voted": mapper.n_voted,
+        "extractor": mapper_params.extractor + ("+clear" if args.clear_explained else ""),
+        "placement": placement,
+        "total_length_m": float(np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]).sum()),
+        "near_duplicates": near_duplicate_share(segs),
         "points_per_s": pts.shape[0] / t_map if t_map > 0 else None,
     }
+    if isinstance(mapper, HoughMapper):
+        metrics.update(points_discarded_line1=mapper.n_discarded, points_voted=mapper.n_voted)
+    else:
+        metrics.update(points_explained=mapper.n_explained, points_buffered=mapper.n_buffered)
     if total:
         metrics["consistency_online"] = hits / total
     if walls is not None:
         q = evaluate_against_walls(segs, walls, pts)
         metrics.update({k: v for k, v in q.to_dict().items() if k != "n_segments"})
+        metrics["precision_length"] = length_scores(segs, walls).precision
     return segs, metrics
