@@ -93,6 +93,8 @@ COMPILED_MODULES: tuple[str, ...] = (
     "avoidance.sqp",
     "mapping._stack_grid",
     "mapping._hough_kernel",
+    "mapping._segment_kernel",
+    "mapping._segment_detect",
 )
 
 #: Key folders kept by :func:`prune`: a few source versions (branches, worktrees) in use.
