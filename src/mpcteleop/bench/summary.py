@@ -108,8 +108,10 @@ def summarize(records: Sequence[dict[str, Any]], methods: Sequence[str]) -> dict
         out["by_fault"][m] = {
             f: _rates([r for r in recs if str(r.get("fault", "none")) == f]) for f in faults
         }
-    for ref in _REFERENCES:
-        if ref not in by_method:
+    for name in _REFERENCES:
+        # The reference under any preset: ``force-field`` or ``force-field@default``.
+        ref = next((m for m in by_method if m.partition("@")[0] == name), None)
+        if ref is None:
             continue
         base = {r["case_seed"]: r for r in by_method[ref]}
         out["paired"][ref] = {}
