@@ -352,7 +352,8 @@ def _alive(pid: int) -> bool:
 def test_killing_the_sweep_ends_its_workers(tmp_path: Path, sig: signal.Signals) -> None:
     log = (tmp_path / "log").open("w")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "mpcteleop.cli", "bench", "closed-loop", "--runs", "2",
+        # Enough runs that the sweep is still busy when it is killed (runs end at the goal).
+        [sys.executable, "-m", "mpcteleop.cli", "bench", "closed-loop", "--runs", "200",
          "--methods", "none", "--kinds", "corridor", "--workers", "2", "--duration", "60",
          "--quiet", "--out", str(tmp_path / "sweep")],
         stdout=log, stderr=subprocess.STDOUT,
