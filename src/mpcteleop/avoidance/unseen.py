@@ -41,7 +41,7 @@ def field_of_view_half_rad(units: FloatArray, beam_width_rad: float) -> float:
 def unseen_obstacles(
     pose: FloatArray, kind: str, distance_m: float, fov_half_rad: float
 ) -> FloatArray:
-    """Virtual obstacles over the unseen sector behind ``pose`` (module notes).
+    """Virtual obstacles over the unseen sector behind ``pose``, for (4.18) / (5.18); E21.
 
     Parameters
     ----------
