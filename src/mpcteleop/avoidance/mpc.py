@@ -54,7 +54,7 @@ from .problem import (
 )
 from .reference import solve_slsqp
 from .sqp import SolveResult, SqpSettings, solve_sqp
-from .unseen import field_of_view_half_rad, unseen_obstacles
+from .unseen import field_of_view_half_rad, place, unseen_template
 
 __all__ = ["MpcAssistance"]
 
@@ -104,6 +104,9 @@ class MpcAssistance:
         self.mpc, self.teleop, self.solver = mpc, teleop, solver
         self.settings = settings or SqpSettings()
         self.fov_half_rad = fov
+        self._unseen = unseen_template(  # moved to each solve's pose by observe()
+            self._kind, self.mpc.radius_m + self.mpc.unseen_margin_m, fov
+        )
         self.deadline_s = deadline_s
         self.model: ClosedLoopModel = build_model(teleop, mpc.step_s)
         self.history_s = history_needed_s(mpc.forecast_window_s)
@@ -149,9 +152,7 @@ class MpcAssistance:
         """The observation with the unseen sector's virtual obstacles added (E21)."""
         if self.mpc.unseen != "occupied":
             return obs
-        virtual = unseen_obstacles(
-            obs.x_s, self._kind, self.mpc.radius_m + self.mpc.unseen_margin_m, self.fov_half_rad
-        )
+        virtual = place(self._unseen, obs.x_s)
         if self._kind == "points":
             return replace(obs, points=np.vstack([np.reshape(obs.points, (-1, 2)), virtual]))
         return replace(obs, segments=np.vstack([np.reshape(obs.segments, (-1, 4)), virtual]))

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..geometry import FloatArray
 
-__all__ = ["field_of_view_half_rad", "unseen_obstacles"]
+__all__ = ["field_of_view_half_rad", "place", "unseen_obstacles", "unseen_template"]
 
 _POINT_SPACING_M = 0.04  # along the arc: a circle of radius r cannot slip between points
 _CHORD_RAD = math.radians(20.0)  # angle each chord spans about the centre
@@ -54,19 +54,37 @@ def unseen_obstacles(
     -------
     The obstacles in the world frame; empty when nothing is unseen.
     """
+    return place(unseen_template(kind, distance_m, fov_half_rad), pose)
+
+
+def unseen_template(kind: str, distance_m: float, fov_half_rad: float) -> FloatArray:
+    """The obstacles of :func:`unseen_obstacles` for a robot at the origin facing +x.
+
+    The shape depends only on the parameters, so an assistance builds it once and
+    :func:`place` moves it to each solve's pose.
+    """
     span = 2.0 * (math.pi - fov_half_rad)
-    cols = 2 if kind == "points" else 4
     if span <= 1e-9:
-        return np.zeros((0, cols))
-    x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-    start = th + fov_half_rad  # the sector runs counter-clockwise from the view's left edge
+        return np.zeros((0, 2 if kind == "points" else 4))
+    start = fov_half_rad  # the sector runs counter-clockwise from the view's left edge
     if kind == "points":
         n = max(2, math.ceil(span * distance_m / _POINT_SPACING_M) + 1)
         a = start + np.linspace(0.0, span, n)
-        return np.column_stack([x + distance_m * np.cos(a), y + distance_m * np.sin(a)])
+        return np.column_stack([distance_m * np.cos(a), distance_m * np.sin(a)])
     n = max(1, math.ceil(span / _CHORD_RAD))
     half = 0.5 * span / n
     rho = distance_m / math.cos(half)  # the chord's midpoint keeps distance_m
     a = start + np.linspace(0.0, span, n + 1)
-    ends = np.column_stack([x + rho * np.cos(a), y + rho * np.sin(a)])
+    ends = np.column_stack([rho * np.cos(a), rho * np.sin(a)])
     return np.hstack([ends[:-1], ends[1:]])
+
+
+def place(template: FloatArray, pose: FloatArray) -> FloatArray:
+    """Robot-frame points (P, 2) or segments (S, 4) moved to ``pose`` (3,) [m, m, rad]."""
+    c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
+    xy = template.reshape(-1, 2)
+    world = np.column_stack([
+        float(pose[0]) + c * xy[:, 0] - s * xy[:, 1],
+        float(pose[1]) + s * xy[:, 0] + c * xy[:, 1],
+    ])  # fmt: skip
+    return world.reshape(template.shape)

@@ -57,6 +57,18 @@ N_COUNTERS = 8
 
 
 @_jit
+def _reflect_buffered(
+    be: Any, j: int, nx: float, ny: float, c: float, fp: Any
+) -> tuple[float, float, float, bool]:
+    """:func:`reflect` of buffered echo j on the line n . x = c (a row of ``be`` holds the
+    echo point, the beam origin, the range and the beam direction)."""
+    return reflect(
+        be[j, 0], be[j, 1], be[j, 2], be[j, 3], be[j, 4], be[j, 5], be[j, 6],
+        nx, ny, c, fp[P_COS_B], fp[P_SIN_B], fp[P_COS_INC],
+    )  # fmt: skip
+
+
+@_jit
 def _seed_line(
     e: int, fp: Any, ip: Any, cos_t: Any, sin_t: Any, be: Any, bi: Any
 ) -> tuple[float, float, float]:
@@ -101,21 +113,7 @@ def _seed_line(
         w = echo_weight(r, ci, fp[P_SIG0], fp[P_SIGK], fp[P_SIGB])
         for m in range(k):
             j = nb[m]
-            jx, jy, jci, jok = reflect(
-                be[j, 0],
-                be[j, 1],
-                be[j, 2],
-                be[j, 3],
-                be[j, 4],
-                be[j, 5],
-                be[j, 6],
-                nx,
-                ny,
-                c,
-                cos_b,
-                sin_b,
-                cos_inc,
-            )
+            jx, jy, jci, jok = _reflect_buffered(be, j, nx, ny, c, fp)
             if jok and abs(nx * jx + ny * jy - c) <= tol and abs(jx * ny - jy * nx - te) <= win:
                 n += 1
                 w += echo_weight(be[j, 4], jci, fp[P_SIG0], fp[P_SIGK], fp[P_SIGB])
@@ -133,21 +131,7 @@ def _gather(
     for j in range(be.shape[0]):
         if bi[j, 0] == 0:
             continue
-        qx, qy, ci, ok = reflect(
-            be[j, 0],
-            be[j, 1],
-            be[j, 2],
-            be[j, 3],
-            be[j, 4],
-            be[j, 5],
-            be[j, 6],
-            nx,
-            ny,
-            c,
-            fp[P_COS_B],
-            fp[P_SIN_B],
-            fp[P_COS_INC],
-        )
+        qx, qy, ci, ok = _reflect_buffered(be, j, nx, ny, c, fp)
         if ok and abs(nx * qx + ny * qy - c) <= fp[P_TOL]:
             idx[m] = j
             q[m, 0] = qx
@@ -234,21 +218,7 @@ def _absorb(k: int, fp: Any, cnt: Any, sf: Any, si: Any, be: Any, bi: Any) -> in
                 or py > max(y1, y2) + margin
             ):
                 continue
-            qx, qy, ci, ok = reflect(
-                px,
-                py,
-                be[j, 2],
-                be[j, 3],
-                r,
-                be[j, 5],
-                be[j, 6],
-                nx,
-                ny,
-                c,
-                fp[P_COS_B],
-                fp[P_SIN_B],
-                fp[P_COS_INC],
-            )
+            qx, qy, ci, ok = _reflect_buffered(be, j, nx, ny, c, fp)
             if not ok or abs(nx * qx + ny * qy - c) > tol:
                 continue
             t = (qx - x1) * ny - (qy - y1) * nx
