@@ -255,6 +255,11 @@ class MapperParams:
       confidence (weighted support, in head-on echoes at 1 m) reaches this;
     * ``buffer_echoes`` (1024), ``max_segments`` (4096): memory bounds (unexplained echoes
       kept; segments kept, the least confident dropped first).
+
+    Free-space carving (either extractor, E25; off under ``thesis``): with ``carve`` the
+    segments handed to the MPC lose every part that the inner cone (half-angle
+    ``carve_half_angle_deg``) of a beam of the last ``carve_sweeps`` sweeps saw through,
+    nearer than its echo minus ``carve_range_tol_m`` (:mod:`mpcteleop.mapping.carve`).
     """
 
     n_sample: int = 30
@@ -275,9 +280,13 @@ class MapperParams:
     min_confidence: float = 3.0
     buffer_echoes: int = 1024
     max_segments: int = 4096
+    carve: bool = False
+    carve_sweeps: int = 30
+    carve_half_angle_deg: float = 5.0
+    carve_range_tol_m: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("n_sample", "n_thr"):
+        for name in ("n_sample", "n_thr", "carve_sweeps"):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise ConfigError(f"{name} must be an integer >= 1, got {v!r}")
@@ -288,6 +297,13 @@ class MapperParams:
             _positive(name, getattr(self, name))
         for name in ("range_std_per_m", "bearing_std_deg", "min_confidence"):
             _non_negative(name, getattr(self, name))
+        if not isinstance(self.carve, bool):
+            raise ConfigError(f"carve must be true or false, got {self.carve!r}")
+        if not (0.0 < self.carve_half_angle_deg < 90.0):
+            raise ConfigError(
+                f"carve_half_angle_deg must be in (0, 90), got {self.carve_half_angle_deg!r}"
+            )
+        _non_negative("carve_range_tol_m", self.carve_range_tol_m)
         if not (0.0 <= self.merge_angle_deg < 90.0):
             raise ConfigError(f"merge_angle_deg must be in [0, 90), got {self.merge_angle_deg!r}")
         for name, least in (("buffer_echoes", 2 * self.n_thr), ("max_segments", 16)):

@@ -55,6 +55,10 @@ def _turn_weight(p: SystemParams) -> SystemParams:
     return replace(p, mpc=replace(p.mpc, force_weight=(q[0], q[1], q[0] * (fx / ft) ** 2)))
 
 
+def _carve_free_space(p: SystemParams) -> SystemParams:
+    return replace(p, mapper=replace(p.mapper, carve=True))
+
+
 def _fast_resolve(p: SystemParams) -> SystemParams:
     return replace(p, sim=replace(p.sim, solve_period_ticks=20))
 
@@ -104,6 +108,14 @@ LEVERS: tuple[Lever, ...] = (
         "the plan is solved again every 20 ms (50 Hz) with the 0.2 s model step kept, so it "
         "reacts to the operator's force steps within 20 ms instead of 200 ms",
         _fast_resolve,
+    ),
+    Lever(
+        "carve-free-space",
+        "E25: a stored segment never leaves the stack, so a phantom one (a chord across a "
+        "doorway, a wall end smeared past a convex corner) stalls mpc-lines for good; the "
+        "inner cone of each echoing beam clears what it saw through (Moravec and Elfes, "
+        "1985) from the segments the MPC is handed",
+        _carve_free_space,
     ),
 )
 

@@ -6,6 +6,8 @@ An assistance declares the model it needs (``obstacles`` of
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from typing import Protocol
 
 import numpy as np
@@ -13,6 +15,7 @@ import numpy as np
 from ..geometry import FloatArray
 from ..params import SystemParams
 from ..sonar import transducer_poses, world_points
+from .carve import carve_segments
 from .hough import HoughMapper
 from .points import PointMemory
 from .segments import SegmentExtractor
@@ -58,7 +61,8 @@ class SegmentsModel:
     the ``sensor`` placement, the robot centre under ``thesis``, E13), and handing out only
     the segments whose confidence reaches ``min_confidence``. Segments are in the frame of
     the echoes, so under the thesis placement they sit where (4.15) puts the echoes.
-    Non-finite points (no echo) are skipped.
+    Non-finite points (no echo) are skipped. With ``mapper.carve`` the beams of the last
+    ``carve_sweeps`` sweeps carve the segments handed out (:mod:`.carve`, E25).
     """
 
     def __init__(self, params: SystemParams) -> None:
@@ -74,6 +78,15 @@ class SegmentsModel:
             )
         else:
             self.mapper = HoughMapper(params.mapper)
+        m = params.mapper
+        self._carve = m.carve
+        self._carve_args = (
+            math.radians(m.carve_half_angle_deg),
+            math.radians(params.sonar.max_incidence_deg),
+            m.carve_range_tol_m,
+        )
+        self._beams: deque[FloatArray] = deque(maxlen=m.carve_sweeps)  # rows ox, oy, ux, uy, R
+        self._handed: FloatArray | None = None  # the carved segments of the last sweep
 
     def warmup(self) -> None:
         self.mapper.warmup()
@@ -84,29 +97,52 @@ class SegmentsModel:
         finite = np.all(np.isfinite(pts), axis=1)
         if not finite.any():
             return
-        if isinstance(self.mapper, HoughMapper):
-            self.mapper.add_points(pts[finite])
-            return
+        self._handed = None
         origins = None
         if pose is not None and pts.shape[0] == self._units.shape[0]:
             origins = world_points(pose, np.zeros(pts.shape[0]), self._units, self._mode)
+            if self._carve:
+                self._beams.append(_beams(origins[finite], pts[finite]))
             origins = origins[finite]
-        self.mapper.add_points(pts[finite], origins)
+        if isinstance(self.mapper, HoughMapper):
+            self.mapper.add_points(pts[finite])
+        else:
+            self.mapper.add_points(pts[finite], origins)
 
     def points(self) -> FloatArray:
         return np.zeros((0, 2))
 
     def segments(self) -> FloatArray:
-        """(S, 4) segments [m] for the MPC (the confident ones, under 'default')."""
+        """(S, 4) segments [m] for the MPC (the confident ones under 'default'; carved when
+        ``mapper.carve``)."""
+        if not self._carve:
+            return self.stored()
+        if self._handed is None:  # once per sweep: the loop asks at every solve
+            beams = np.vstack(self._beams) if self._beams else np.zeros((0, 5))
+            self._handed = carve_segments(
+                self.stored(), beams[:, :2], beams[:, 2:4], beams[:, 4], *self._carve_args
+            )
+        return self._handed.copy()
+
+    def stored(self) -> FloatArray:
+        """(S, 4) segments [m] of the extractor (the confident ones under 'default')."""
         if isinstance(self.mapper, HoughMapper):
             return self.mapper.segments()
         return self.mapper.segments_with_confidence(self._min_confidence)[:, :4].copy()
 
     def confidence(self) -> FloatArray:
-        """(S,) confidence of each segment of :meth:`segments` (NThr-reached: inf, thesis)."""
+        """(S,) confidence of each segment of :meth:`stored` (NThr-reached: inf, thesis)."""
         if isinstance(self.mapper, HoughMapper):
             return np.full(self.mapper.n_segments, np.inf)
         return self.mapper.segments_with_confidence(self._min_confidence)[:, 4].copy()
+
+
+def _beams(origins: FloatArray, echoes: FloatArray) -> FloatArray:
+    """Rows (origin x, y, unit axis x, y, range) of beams that echoed [m]."""
+    v = echoes - origins
+    r = np.hypot(v[:, 0], v[:, 1])
+    ok = r > 1e-9
+    return np.column_stack([origins[ok], v[ok] / r[ok, None], r[ok]])
 
 
 def make_obstacle_model(kind: str, params: SystemParams) -> PointsModel | SegmentsModel | None:
