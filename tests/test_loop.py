@@ -11,7 +11,7 @@ import pytest
 from mpcteleop.avoidance.base import AssistCommand, NoAssistance, Observation, Status
 from mpcteleop.params import SimParams, SonarParams, SystemParams
 from mpcteleop.report.metrics import lateral_velocity, run_metrics, tracking_error
-from mpcteleop.sim.loop import run
+from mpcteleop.sim.loop import Simulation, run
 from mpcteleop.sim.operators import CarelessOperator
 from mpcteleop.sim.scenarios import get_scenario
 from mpcteleop.sim.session import RunSpec, simulate
@@ -148,3 +148,46 @@ def test_stop_when_ends_the_run_at_the_first_check_after_it_holds() -> None:
     for name in ("x_s", "f_m", "c_d", "hold"):  # the same run, cut short
         np.testing.assert_array_equal(stopped[name], full[name][:n])
     assert stopped.manifest["duration_s"] == pytest.approx(n * params.sim.tick_s)
+
+
+def test_a_growing_simulation_steps_to_the_trace_run_gives() -> None:
+    """The stepping object behind run(): from a small record that grows (as in the cockpit)
+    it reaches the same trace, and its snapshot shows the last tick."""
+    sc = get_scenario("wall")
+    params = SystemParams()
+    ref = run(sc.world, params, NoAssistance(), CarelessOperator(params.operator, 0.0), 2.0, 5)
+    sim = Simulation(
+        sc.world, params, NoAssistance(), CarelessOperator(params.operator, 0.0), 5,
+        capacity_ticks=7,
+    )  # fmt: skip
+    for _ in range(2000):
+        sim.step()
+    trace = sim.trace()
+    for name in ref.arrays:
+        if name != "mpc_solve_ms":  # wall time
+            np.testing.assert_array_equal(trace[name], ref[name], err_msg=name)
+    snap = sim.snapshot()
+    assert snap.tick == 2000 and snap.t_s == pytest.approx(2.0)
+    np.testing.assert_array_equal(snap.x_s, sim.pose)
+    np.testing.assert_array_equal(snap.f_m, ref["f_m"][-1])
+    np.testing.assert_array_equal(snap.sonar_range, ref["sonar_range"][-1], strict=False)
+    assert snap.sweep == ref["sonar_t"].shape[0] and snap.solves == ref["mpc_t"].shape[0]
+
+
+def test_a_simulation_that_keeps_a_window_still_feeds_the_force_history() -> None:
+    sc = get_scenario("empty")
+    params = SystemParams(sim=SimParams(solve_period_ticks=100))
+    probe, kept = _Probe(), _Probe()
+    op = CarelessOperator(params.operator, 0.0)
+    run(sc.world, params, probe, op, 3.0, 0)
+    sim = Simulation(
+        sc.world, params, kept, CarelessOperator(params.operator, 0.0), 0,
+        capacity_ticks=16, keep_ticks=10,
+    )  # fmt: skip
+    for _ in range(3000):
+        sim.step()
+    assert len(kept.seen) == len(probe.seen)
+    for a, b in zip(kept.seen, probe.seen, strict=True):
+        np.testing.assert_array_equal(a.force, b.force)
+    with pytest.raises(RuntimeError):
+        sim.trace()  # early ticks are gone

@@ -23,6 +23,10 @@ injected at the same places, so the guards can be tested.
 Every block, the obstacle model, the operator and the assistance compile (or load from the
 cache) their kernels before the wall clock starts (:func:`_warm_up`): the manifest's
 ``realtime_factor`` and ``wall_time_s`` time the loop only, ``warmup_s`` the rest.
+
+:class:`Simulation` holds the wiring and the state, and :meth:`Simulation.step` is the one
+tick above; :func:`run` steps it for a fixed duration, the cockpit steps it against the
+wall clock, and viewers read :meth:`Simulation.snapshot`.
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ import numpy as np
 from .. import __version__
 from ..avoidance.base import Assistance, AssistCommand, Observation, Status
 from ..config import params_to_dict
-from ..geometry import FloatArray, point_segment_distance, segments_near
+from ..geometry import FloatArray, segments_near
 from ..mapping.adapters import make_obstacle_model
 from ..master import Master, MasterState
 from ..params import SystemParams
@@ -48,11 +52,13 @@ from ..sonar import SonarRing
 from ..teleop import TeleopController, TeleopState
 from .faults import FaultInjector
 from .operators import Operator, OperatorView
+from .record import Recorder, assemble, pad_prediction
+from .snapshot import Snapshot
 from .trace import Trace
 from .watchdog import Hold, Watchdog, WatchdogState
 from .world import World
 
-__all__ = ["RunInfo", "run"]
+__all__ = ["RunInfo", "Simulation", "run"]
 
 _NEAR_REFRESH_TICKS = 50  # how often the robot's list of nearby walls is refreshed
 _STOP_CHECK_TICKS = 100  # how often ``stop_when`` is asked
@@ -68,27 +74,291 @@ class RunInfo:
     seed: int
 
 
-class _Recorder:
-    """Preallocated per-tick arrays."""
+class Simulation:
+    """The teleoperated robot in ``world``, advanced one tick at a time.
 
-    def __init__(self, n: int) -> None:
-        self.t = np.arange(n) * 0.0
-        self.x_s = np.zeros((n, 3))
-        self.xd_s = np.zeros((n, 3))
-        self.x_m = np.zeros((n, 3))
-        self.x_h = np.zeros((n, 3))
-        self.f_m = np.zeros((n, 3))
-        self.f_c = np.zeros((n, 3))
-        self.c_d = np.zeros((n, 3))
-        self.qd_s_des = np.zeros((n, 2))
-        self.collision = np.zeros(n, dtype=bool)
-        self.clutch = np.zeros(n, dtype=bool)
-        self.hold = np.zeros(n, dtype=np.int8)
+    Parameters
+    ----------
+    world : walls and a start pose (required)
+    params : every parameter of the run
+    assist : the assistance method (``NoAssistance`` for plain teleoperation)
+    operator : the hand; asked once per tick
+    seed : seeds the sonar noise and the faults; the same seed gives the same trace
+    info : labels for the manifest (default from the world, assistance and operator)
+    handle_start : (3,) initial handle pose about the workspace centre (default centred);
+        a displaced handle starts the run with a tracking error ``-k_p handle_start``
+    capacity_ticks : ticks to preallocate for the record (a run's length)
+    keep_ticks : None records every tick (for :meth:`trace`); otherwise only about the last
+        ``keep_ticks`` are kept, for a drive of open length (at least the force window)
 
-    def truncate(self, n: int) -> None:
-        """Keep the first n ticks (a run that stopped early)."""
-        for name, value in vars(self).items():
-            setattr(self, name, value[:n])
+    Notes
+    -----
+    Building one compiles (or loads) every kernel it will call, so that :meth:`step` never
+    does. It is not thread-safe: one thread steps it and takes its snapshots.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        params: SystemParams,
+        assist: Assistance,
+        operator: Operator,
+        seed: int,
+        info: RunInfo | None = None,
+        handle_start: FloatArray | None = None,
+        capacity_ticks: int = 1 << 16,
+        keep_ticks: int | None = None,
+    ) -> None:
+        if world.start is None:
+            raise ValueError(f"world {world.name!r} has no start pose; give one")
+        self.world, self.params, self.assist, self.operator = world, params, assist, operator
+        self.info = info or RunInfo(world.name, assist.name, operator.name, seed)
+        sim = params.sim
+        self.dt = dt = sim.tick_s
+        self._rng = np.random.default_rng(seed)
+
+        self._teleop = TeleopController(params.teleop, dt)
+        self._robot = Robot(params.robot, dt)
+        self._master = master = Master(params.master, dt)
+        self._ring = SonarRing(params.sonar)
+        self._kp = kp = np.asarray(params.teleop.scaling)
+        self._workspace = np.asarray(params.master.workspace)
+        start = np.asarray(world.start, dtype=float)
+
+        self._r_state = self._robot.initial_state(start)
+        self._m_state = master.initial_state(offset=start / kp)  # X_s = k_p X_m at the start
+        if handle_start is not None:
+            self._m_state.x = np.asarray(handle_start, dtype=float).copy()
+        self._t_state = TeleopState.zero()
+        self._s_state = self._ring.initial_state()
+        self._mapper = mapper = make_obstacle_model(assist.obstacles, params)
+        blocks: list[_WarmsUp] = [self._teleop, master, self._robot, operator, assist]
+        self.warmup_s = _warm_up(blocks if mapper is None else [*blocks, mapper])
+        assist.reset()
+        self._faults = FaultInjector(params.faults, seed)
+        self._watchdog = Watchdog(params.watchdog, sim.sonar_period_ticks * dt)
+        self._w_state = WatchdogState()
+        self._needs_sensing = assist.obstacles != "none"
+        self._hold = Hold.NONE
+        self._assist_errors: list[str] = []
+
+        self._sonar_every = sim.sonar_period_ticks
+        if params.sonar.schedule == "sequential":
+            self._sonar_every = max(1, sim.sonar_period_ticks // len(params.sonar.units))
+        self._solve_every = sim.solve_period_ticks
+        self._latency_ticks = round(params.mpc.latency_s / dt)
+        self._window_ticks = max(2, round(params.mpc.forecast_window_s / dt) + 1)
+        robot_p = params.robot
+        self._near_reach = robot_p.radius_m + 2.0 * robot_p.max_speed_m_s * dt * _NEAR_REFRESH_TICKS
+        if keep_ticks is not None:
+            keep_ticks = max(keep_ticks, self._window_ticks)
+        self._rec = Recorder(capacity_ticks, keep_ticks)
+        self._pending: list[tuple[int, FloatArray]] = []
+        self._c_d: FloatArray = np.zeros(3)
+        self._near = segments_near(world.walls, start[:2], self._near_reach)
+        self._obs: Observation | None = None  # the last assistance step's input ...
+        self._cmd: AssistCommand | None = None  # ... and output, for snapshots
+        self._contacts = 0
+        self.n = 0  # ticks run
+        self._wall_s = 0.0  # wall time spent in step [s]
+
+    @property
+    def t_s(self) -> float:
+        """Simulated time of the ticks run [s] (``n * dt``)."""
+        return self.n * self.dt
+
+    @property
+    def pose(self) -> FloatArray:
+        """(3,) the robot pose now."""
+        return self._r_state.pose
+
+    def step(self) -> None:
+        """Run one tick (the module notes give its order)."""
+        wall = time.perf_counter()
+        n, dt, rec = self.n, self.dt, self._rec
+        watchdog, w_state, faults, mapper = (
+            self._watchdog,
+            self._w_state,
+            self._faults,
+            self._mapper,
+        )
+        master, m_state, kp = self._master, self._m_state, self._kp
+        t = n * dt
+        x_s = self._r_state.pose
+        xd_s = self._r_state.xd
+        if n % _NEAR_REFRESH_TICKS == 0:
+            self._near = segments_near(self.world.walls, x_s[:2], self._near_reach)
+
+        # 1. sense
+        if n % self._sonar_every == 0 and faults.sonar_alive(t):
+            self._s_state, sweep = self._ring.sweep(self._s_state, x_s, self.world.walls, self._rng)
+            ranges, points = faults.drop_echoes(sweep.ranges, sweep.points)
+            watchdog.sweep_arrived(w_state, t)
+            rec.sonar_t.append(t)
+            rec.sonar_range.append(ranges)
+            rec.sonar_points.append(points)
+            if mapper is not None:
+                mapper.push(points, x_s)
+
+        # 2. avoid
+        if n % self._solve_every == 0:
+            lo = max(0, n - self._window_ticks + 1)
+            force_hist = rec.window("f_m", lo, n) if n > 0 else np.zeros((0, 3))
+            obs = Observation(
+                t_s=t,
+                x_s=x_s.copy(),
+                xd_s=xd_s,
+                force_t_s=np.arange(lo, n) * dt,
+                force=force_hist,
+                points=mapper.points() if mapper is not None else np.zeros((0, 2)),
+                segments=mapper.segments() if mapper is not None else np.zeros((0, 4)),
+            )
+            cmd, error = _assist_step(self.assist, obs, faults)
+            if error is not None:
+                self._assist_errors.append(f"t={t:.3f} s: {error}")
+            self._hold = Hold.ASSIST_ERROR if cmd.status == Status.ERROR else Hold.NONE
+            self._pending.append((n + self._latency_ticks, watchdog.command(w_state, cmd.c_d)))
+            rec.mpc_rows.append(
+                (t, cmd.status, cmd.solve_ms, cmd.active_constraints, cmd.predicted)
+            )
+            self._obs, self._cmd = obs, cmd
+        pending = self._pending
+        while pending and pending[0][0] <= n:
+            self._c_d = pending.pop(0)[1]
+        c_d = self._c_d
+
+        stale = self._needs_sensing and watchdog.sensing_stale(w_state, t)
+        held = Hold.STALE_SONAR if stale else self._hold
+
+        # 3. operate: the F/T reading passes the watchdog before anything uses it
+        view = _view(t, m_state, x_s, kp, self._workspace, master)
+        action = self.operator.step(view)
+        f_m = watchdog.hand(w_state, t, faults.hand_reading(t, action.force))
+
+        # 4. teleoperate
+        x_m = m_state.x + m_state.offset
+        if action.clutch:
+            # Indexing: the robot holds still, the handle returns to the centre.
+            xd_m_des = master.centring_velocity(m_state)
+            v_des, w_des = 0.0, 0.0
+            f_c: FloatArray = np.zeros(3)
+            self._t_state = TeleopState.zero()
+        else:
+            if m_state.clutch:
+                # Released: re-base the offset so that X_s = k_p X_m again.
+                m_state.offset = x_s / kp - m_state.x
+                x_m = m_state.x + m_state.offset
+            self._t_state, out = self._teleop.step(
+                self._t_state, x_m=x_m, xd_m=m_state.xd, f_m=f_m, x_s=x_s, xd_s=xd_s, c_d=c_d
+            )
+            xd_m_des = out.xd_m_des
+            v_des, w_des = float(out.qd_s_des[0]), float(out.qd_s_des[1])
+            f_c = out.f_c
+        m_state.clutch = action.clutch
+        if held != Hold.NONE:
+            v_des, w_des = 0.0, 0.0  # the robot's own loop brings it to a stop
+
+        # 5. integrate
+        was_in_contact = self._r_state.in_contact
+        self._m_state = master.step(m_state, xd_m_des, f_m)
+        self._r_state = r_state = self._robot.step(self._r_state, v_des, w_des, self._near)
+        if r_state.in_contact and not was_in_contact:
+            self._contacts += 1
+
+        # 6. record
+        i = rec.row(n)
+        a = rec.arrays
+        a["t"][i] = t
+        a["x_s"][i] = x_s
+        a["xd_s"][i] = xd_s
+        a["x_m"][i] = x_m
+        a["x_h"][i] = self._m_state.x
+        a["f_m"][i] = f_m
+        a["f_c"][i] = f_c
+        a["c_d"][i] = c_d
+        a["qd_s_des"][i] = (v_des, w_des)
+        a["collision"][i] = r_state.in_contact
+        a["clutch"][i] = action.clutch
+        a["hold"][i] = held
+        self.n = n + 1
+        self._wall_s += time.perf_counter() - wall
+
+    def snapshot(self) -> Snapshot:
+        """The state after the last tick, copied (see :class:`~.snapshot.Snapshot`)."""
+        rec, n_units = self._rec, len(self.params.sonar.units)
+        last = self.n - 1 - rec.base
+        a = rec.arrays
+
+        def tick_row(name: str, width: int) -> FloatArray:
+            return a[name][last].copy() if last >= 0 else np.zeros(width)
+
+        obs, cmd = self._obs, self._cmd
+        k = self.params.mpc.horizon_steps
+        return Snapshot(
+            tick=self.n,
+            t_s=self.t_s,
+            x_s=self._r_state.pose.copy(),
+            xd_s=self._r_state.xd.copy(),
+            x_h=self._m_state.x.copy(),
+            f_m=tick_row("f_m", 3),
+            f_c=tick_row("f_c", 3),
+            c_d=tick_row("c_d", 3),
+            clutch=bool(a["clutch"][last]) if last >= 0 else False,
+            hold=int(a["hold"][last]) if last >= 0 else Hold.NONE,
+            in_contact=bool(self._r_state.in_contact),
+            contacts=self._contacts,
+            sweep=len(rec.sonar_t),
+            sonar_range=_last_or_nan(rec.sonar_range, (n_units,)),
+            sonar_points=_last_or_nan(rec.sonar_points, (n_units, 2)),
+            solves=len(rec.mpc_rows),
+            points=obs.points.copy() if obs is not None else np.zeros((0, 2)),
+            segments=obs.segments.copy() if obs is not None else np.zeros((0, 4)),
+            predicted=pad_prediction(cmd.predicted, k)
+            if cmd is not None
+            else np.full((k, 3), np.nan),
+            status=int(cmd.status) if cmd is not None else int(Status.OK),
+            solve_ms=float(cmd.solve_ms) if cmd is not None else 0.0,
+        )
+
+    def trace(self) -> Trace:
+        """The trace of every tick run so far, with its manifest.
+
+        Raises
+        ------
+        RuntimeError
+            When built with ``keep_ticks``, once early ticks were dropped.
+        """
+        params, dt, n, info = self.params, self.dt, self.n, self.info
+        arrays = assemble(self._rec, n, self.world, params)
+        if self._mapper is not None:
+            arrays["segments"] = self._mapper.segments()
+        elapsed = self._wall_s
+        w_state, assist_errors = self._w_state, self._assist_errors
+        manifest = {
+            "version": __version__,
+            "scenario": info.scenario,
+            "assist": info.assist,
+            "operator": info.operator,
+            "seed": info.seed,
+            "duration_s": n * dt,
+            "wall_time_s": elapsed,
+            "warmup_s": self.warmup_s,
+            "realtime_factor": (n * dt) / elapsed if elapsed > 0 else math.inf,
+            "params": params_to_dict(params),
+            "tick_order": ["sense", "avoid", "operate", "teleoperate", "integrate", "record"],
+            "guards": {
+                "rejected_hand_samples": w_state.rejected_hand,
+                "silent_hand_ticks": w_state.silent_ticks,
+                "rejected_commands": w_state.rejected_command,
+                "assist_errors": len(assist_errors),
+                "first_assist_errors": assist_errors[:5],
+            },
+        }
+        return Trace(arrays=arrays, manifest=manifest)
+
+
+def _last_or_nan(rows: list[FloatArray], shape: tuple[int, ...]) -> FloatArray:
+    return np.array(rows[-1], dtype=float) if rows else np.full(shape, np.nan)
 
 
 def run(
@@ -107,190 +377,25 @@ def run(
 
     Parameters
     ----------
-    world : walls and a start pose (required)
-    params : every parameter of the run
-    assist : the assistance method (``NoAssistance`` for plain teleoperation)
-    operator : the simulated hand
+    world, params, assist, operator, seed, info, handle_start : as for :class:`Simulation`
     duration_s : simulated time [s]
-    seed : seeds the sonar noise; the same seed gives the same trace
     progress : called now and then with the share of the run done, in [0, 1]
-    handle_start : (3,) initial handle pose about the workspace centre (default centred);
-        a displaced handle starts the run with a tracking error ``-k_p handle_start``
     stop_when : asked every ``_STOP_CHECK_TICKS`` with the robot pose (3,); True ends the
         run there (for example at the goal), and the trace holds the ticks run so far
     """
-    if world.start is None:
-        raise ValueError(f"world {world.name!r} has no start pose; give one")
-    sim = params.sim
-    dt = sim.tick_s
-    n_ticks = round(duration_s / dt)
-    rng = np.random.default_rng(seed)
-
-    teleop = TeleopController(params.teleop, dt)
-    robot = Robot(params.robot, dt)
-    master = Master(params.master, dt)
-    ring = SonarRing(params.sonar)
-    kp = np.asarray(params.teleop.scaling)
-    workspace = np.asarray(params.master.workspace)
-    start = np.asarray(world.start, dtype=float)
-
-    r_state = robot.initial_state(start)
-    m_state = master.initial_state(offset=start / kp)  # X_s = k_p X_m at the start
-    if handle_start is not None:
-        m_state.x = np.asarray(handle_start, dtype=float).copy()
-    t_state = TeleopState.zero()
-    s_state = ring.initial_state()
-    mapper = make_obstacle_model(assist.obstacles, params)
-    blocks: list[_WarmsUp] = [teleop, master, robot, operator, assist]
-    warmup_s = _warm_up(blocks if mapper is None else [*blocks, mapper])
-    assist.reset()
-    faults = FaultInjector(params.faults, seed)
-    watchdog = Watchdog(params.watchdog, sim.sonar_period_ticks * dt)
-    w_state = WatchdogState()
-    needs_sensing = assist.obstacles != "none"
-    hold = Hold.NONE
-    assist_errors: list[str] = []
-
-    sonar_every = sim.sonar_period_ticks
-    if params.sonar.schedule == "sequential":
-        sonar_every = max(1, sim.sonar_period_ticks // len(params.sonar.units))
-    solve_every = sim.solve_period_ticks
-    latency_ticks = round(params.mpc.latency_s / dt)
-    window_ticks = max(2, round(params.mpc.forecast_window_s / dt) + 1)
-    near_reach = params.robot.radius_m + 2.0 * params.robot.max_speed_m_s * dt * _NEAR_REFRESH_TICKS
-
-    rec = _Recorder(n_ticks)
-    sonar_t: list[float] = []
-    sonar_range: list[FloatArray] = []
-    sonar_points: list[FloatArray] = []
-    mpc_rows: list[tuple[float, int, float, int, FloatArray]] = []
-    pending: list[tuple[int, FloatArray]] = []
-    c_d: FloatArray = np.zeros(3)
-    near = segments_near(world.walls, start[:2], near_reach)
-    wall_clock = time.perf_counter()
-
+    n_ticks = round(duration_s / params.sim.tick_s)
+    sim = Simulation(
+        world, params, assist, operator, seed, info, handle_start, capacity_ticks=n_ticks
+    )
     for n in range(n_ticks):
-        t = n * dt
-        x_s = r_state.pose
-        xd_s = r_state.xd
-        if n % _NEAR_REFRESH_TICKS == 0:
-            near = segments_near(world.walls, x_s[:2], near_reach)
-
-        # 1. sense
-        if n % sonar_every == 0 and faults.sonar_alive(t):
-            s_state, sweep = ring.sweep(s_state, x_s, world.walls, rng)
-            ranges, points = faults.drop_echoes(sweep.ranges, sweep.points)
-            watchdog.sweep_arrived(w_state, t)
-            sonar_t.append(t)
-            sonar_range.append(ranges)
-            sonar_points.append(points)
-            if mapper is not None:
-                mapper.push(points, x_s)
-
-        # 2. avoid
-        if n % solve_every == 0:
-            lo = max(0, n - window_ticks + 1)
-            force_hist = rec.f_m[lo:n] if n > 0 else np.zeros((0, 3))
-            obs = Observation(
-                t_s=t,
-                x_s=x_s.copy(),
-                xd_s=xd_s,
-                force_t_s=np.arange(lo, n) * dt,
-                force=force_hist,
-                points=mapper.points() if mapper is not None else np.zeros((0, 2)),
-                segments=mapper.segments() if mapper is not None else np.zeros((0, 4)),
-            )
-            cmd, error = _assist_step(assist, obs, faults)
-            if error is not None:
-                assist_errors.append(f"t={t:.3f} s: {error}")
-            hold = Hold.ASSIST_ERROR if cmd.status == Status.ERROR else Hold.NONE
-            pending.append((n + latency_ticks, watchdog.command(w_state, cmd.c_d)))
-            mpc_rows.append((t, cmd.status, cmd.solve_ms, cmd.active_constraints, cmd.predicted))
-        while pending and pending[0][0] <= n:
-            c_d = pending.pop(0)[1]
-
-        stale = needs_sensing and watchdog.sensing_stale(w_state, t)
-        held = Hold.STALE_SONAR if stale else hold
-
-        # 3. operate: the F/T reading passes the watchdog before anything uses it
-        action = operator.step(_view(t, m_state, x_s, kp, workspace, master))
-        f_m = watchdog.hand(w_state, t, faults.hand_reading(t, action.force))
-
-        # 4. teleoperate
-        x_m = m_state.x + m_state.offset
-        if action.clutch:
-            # Indexing: the robot holds still, the handle returns to the centre.
-            xd_m_des = master.centring_velocity(m_state)
-            v_des, w_des = 0.0, 0.0
-            f_c: FloatArray = np.zeros(3)
-            t_state = TeleopState.zero()
-        else:
-            if m_state.clutch:
-                # Released: re-base the offset so that X_s = k_p X_m again.
-                m_state.offset = x_s / kp - m_state.x
-                x_m = m_state.x + m_state.offset
-            t_state, out = teleop.step(
-                t_state, x_m=x_m, xd_m=m_state.xd, f_m=f_m, x_s=x_s, xd_s=xd_s, c_d=c_d
-            )
-            xd_m_des = out.xd_m_des
-            v_des, w_des = float(out.qd_s_des[0]), float(out.qd_s_des[1])
-            f_c = out.f_c
-        m_state.clutch = action.clutch
-        if held != Hold.NONE:
-            v_des, w_des = 0.0, 0.0  # the robot's own loop brings it to a stop
-
-        # 5. integrate
-        m_state = master.step(m_state, xd_m_des, f_m)
-        r_state = robot.step(r_state, v_des, w_des, near)
-
-        # 6. record
-        rec.t[n] = t
-        rec.x_s[n] = x_s
-        rec.xd_s[n] = xd_s
-        rec.x_m[n] = x_m
-        rec.x_h[n] = m_state.x
-        rec.f_m[n] = f_m
-        rec.f_c[n] = f_c
-        rec.c_d[n] = c_d
-        rec.qd_s_des[n] = (v_des, w_des)
-        rec.collision[n] = r_state.in_contact
-        rec.clutch[n] = action.clutch
-        rec.hold[n] = held
+        sim.step()
         if progress is not None and n % 1000 == 0:
             progress(n / max(n_ticks, 1))
-        if stop_when is not None and n % _STOP_CHECK_TICKS == 0 and stop_when(r_state.pose):
-            rec.truncate(n + 1)
-            n_ticks = n + 1
+        if stop_when is not None and n % _STOP_CHECK_TICKS == 0 and stop_when(sim.pose):
             break
-
-    elapsed = time.perf_counter() - wall_clock
     if progress is not None:
         progress(1.0)
-    arrays = _assemble(rec, world, sonar_t, sonar_range, sonar_points, mpc_rows, params)
-    if mapper is not None:
-        arrays["segments"] = mapper.segments()
-    info = info or RunInfo(world.name, assist.name, operator.name, seed)
-    manifest = {
-        "version": __version__,
-        "scenario": info.scenario,
-        "assist": info.assist,
-        "operator": info.operator,
-        "seed": info.seed,
-        "duration_s": n_ticks * dt,
-        "wall_time_s": elapsed,
-        "warmup_s": warmup_s,
-        "realtime_factor": (n_ticks * dt) / elapsed if elapsed > 0 else math.inf,
-        "params": params_to_dict(params),
-        "tick_order": ["sense", "avoid", "operate", "teleoperate", "integrate", "record"],
-        "guards": {
-            "rejected_hand_samples": w_state.rejected_hand,
-            "silent_hand_ticks": w_state.silent_ticks,
-            "rejected_commands": w_state.rejected_command,
-            "assist_errors": len(assist_errors),
-            "first_assist_errors": assist_errors[:5],
-        },
-    }
-    return Trace(arrays=arrays, manifest=manifest)
+    return sim.trace()
 
 
 class _WarmsUp(Protocol):
@@ -344,71 +449,3 @@ def _assist_step(
         return assist.step(obs), None
     except Exception as exc:  # any failure of the assistance: hold, record, go on
         return AssistCommand(c_d=np.zeros(3), status=Status.ERROR), f"{type(exc).__name__}: {exc}"
-
-
-def _assemble(
-    rec: _Recorder,
-    world: World,
-    sonar_t: list[float],
-    sonar_range: list[FloatArray],
-    sonar_points: list[FloatArray],
-    mpc_rows: list[tuple[float, int, float, int, FloatArray]],
-    params: SystemParams,
-) -> dict[str, np.ndarray]:
-    n_units = len(params.sonar.units)
-    k = params.mpc.horizon_steps
-    clearance = _clearance(rec.x_s[:, :2], world.walls) - params.robot.radius_m
-    arrays: dict[str, np.ndarray] = {
-        "t": rec.t,
-        "x_s": rec.x_s,
-        "xd_s": rec.xd_s,
-        "x_m": rec.x_m,
-        "x_h": rec.x_h,
-        "f_m": rec.f_m,
-        "f_c": rec.f_c,
-        "c_d": rec.c_d,
-        "qd_s_des": rec.qd_s_des,
-        "collision": rec.collision,
-        "clutch": rec.clutch,
-        "hold": rec.hold,
-        "clearance": clearance,
-        "sonar_t": np.asarray(sonar_t, dtype=float),
-        "sonar_range": np.asarray(sonar_range, dtype=float).reshape(-1, n_units),
-        "sonar_points": np.asarray(sonar_points, dtype=float).reshape(-1, n_units, 2),
-        "walls": np.asarray(world.walls, dtype=float).reshape(-1, 4),
-        "mpc_t": np.array([r[0] for r in mpc_rows], dtype=float),
-        "mpc_status": np.array([r[1] for r in mpc_rows], dtype=np.int8),
-        "mpc_solve_ms": np.array([r[2] for r in mpc_rows], dtype=float),
-        "mpc_active_constraints": np.array([r[3] for r in mpc_rows], dtype=np.int32),
-        "mpc_predicted": np.array(
-            [_pad_prediction(r[4], k) for r in mpc_rows], dtype=float
-        ).reshape(-1, k, 3),
-    }
-    if world.path is not None:
-        arrays["path"] = np.asarray(world.path, dtype=float)
-    return arrays
-
-
-def _pad_prediction(pred: FloatArray, k: int) -> FloatArray:
-    out = np.full((k, 3), np.nan)
-    p = np.asarray(pred, dtype=float).reshape(-1, 3)[:k]
-    out[: p.shape[0]] = p
-    return out
-
-
-def _clearance(xy: FloatArray, walls: FloatArray, chunk: int = 1024) -> FloatArray:
-    """Distance from each robot centre to the nearest wall [m].
-
-    Chunked, and exact culling per chunk: no point of a chunk is nearer to its nearest wall
-    than ``d(p0) + extent``, so farther walls are skipped.
-    """
-    if walls.shape[0] == 0:
-        return np.full(xy.shape[0], np.inf)
-    out = np.empty(xy.shape[0])
-    for lo in range(0, xy.shape[0], chunk):
-        block = xy[lo : lo + chunk]
-        d0 = point_segment_distance(block[:1], walls)[0]
-        extent = float(np.hypot(*(block - block[0]).T).max())
-        candidates = walls[d0 <= d0.min() + 2.0 * extent + 1e-9]
-        out[lo : lo + chunk] = point_segment_distance(block, candidates).min(axis=1)
-    return out
