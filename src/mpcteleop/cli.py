@@ -153,6 +153,10 @@ def _build_parser() -> argparse.ArgumentParser:
 
     add_compile_parser(sub)
 
+    from .drive_cli import add_drive_parser
+
+    add_drive_parser(sub)
+
     from .bench_cli import add_bench_closed_loop_parser
 
     bench = sub.add_parser("bench", help="benchmarks: the MPC solvers, closed-loop sweeps")

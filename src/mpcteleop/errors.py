@@ -12,6 +12,7 @@ __all__ = [
     "ConfigError",
     "FormatError",
     "MpcteleopError",
+    "ProtocolError",
     "ScenarioError",
 ]
 
@@ -46,3 +47,8 @@ class CacheError(MpcteleopError):
 class CacheWarning(RuntimeWarning):
     """The compiled-code cache falls back to another folder, or to compiling in every
     process, because the folder asked for cannot be written."""
+
+
+class ProtocolError(MpcteleopError, ValueError):
+    """A network message (the cockpit's WebSocket) is malformed, too large, too frequent or
+    out of range; it is refused with this message and nothing else happens."""

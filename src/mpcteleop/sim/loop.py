@@ -172,6 +172,10 @@ class Simulation:
         """(3,) the robot pose now."""
         return self._r_state.pose
 
+    def keep_last(self, ticks: int) -> None:
+        """From now on keep only about the last ``ticks`` ticks (no :meth:`trace` after)."""
+        self._rec.keep_ticks = max(ticks, self._window_ticks)
+
     def step(self) -> None:
         """Run one tick (the module notes give its order)."""
         wall = time.perf_counter()

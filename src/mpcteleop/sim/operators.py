@@ -10,7 +10,8 @@ model; these are the project's:
   force limit. It does not see the walls, so a path cut too close collides unassisted.
 - :class:`CarelessOperator` pushes with a constant force straight ahead (in the robot's
   start heading) or toward a target.
-- :class:`ReplayOperator` replays a recorded force time series (CSV ``t, f_x, f_y, tau``).
+- :class:`ReplayOperator` replays a recorded force time series (CSV ``t, f_x, f_y, tau``,
+  optionally ``clutch``: a drive recorded in the cockpit, see :func:`write_hand_csv`).
 
 Operators that drive (path, careless) index when the handle nears the workspace edge: they
 hold the clutch until the handle is back at the centre.
@@ -42,6 +43,8 @@ __all__ = [
     "PathOperator",
     "ReplayOperator",
     "read_force_csv",
+    "read_hand_csv",
+    "write_hand_csv",
 ]
 
 
@@ -277,6 +280,7 @@ class CarelessOperator:
 
 
 _CSV_HEADER = ("t", "f_x", "f_y", "tau")
+_CLUTCH = "clutch"  # optional fifth column: 1 while the clutch is held, else 0
 # Bound of each column: time from the start of the run, then hand force and torque.
 _CSV_LIMITS = (MAX_REPLAY_TIME_S, MAX_FORCE_N, MAX_FORCE_N, MAX_TORQUE_N_M)
 _CSV_UNITS = ("s", "N", "N", "N m")
@@ -289,7 +293,8 @@ def read_force_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
     with ``#`` are skipped. Times count from the start of the run and must increase
     strictly, within ``[0, MAX_REPLAY_TIME_S]`` (a day); forces stay within
     ``MAX_FORCE_N`` (1 kN) and torques within ``MAX_TORQUE_N_M`` (100 N m), see
-    :mod:`mpcteleop._input`.
+    :mod:`mpcteleop._input`. A fifth column ``clutch`` (0 or 1) may follow; see
+    :func:`read_hand_csv`, which returns it.
 
     Returns
     -------
@@ -302,21 +307,30 @@ def read_force_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
         that is not a finite number or lies out of its range, a time that does not
         increase; or the file, when it is not UTF-8 text or holds no sample.
     """
+    times, forces, _ = read_hand_csv(path)
+    return times, forces
+
+
+def read_hand_csv(path: str | Path) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """Read a hand-force time series with its clutch: ``t,f_x,f_y,tau[,clutch]``.
+
+    As :func:`read_force_csv`; returns also ``clutch`` (N,) bool, all False when the file
+    has no ``clutch`` column.
+    """
     path = Path(path)
     reader = csv.reader(io.StringIO(read_text(path), newline=""))
     times: list[float] = []
     rows: list[list[float]] = []
-    header = False
+    width = 0  # columns of the header: 4, or 5 with the clutch
     try:
         for row in reader:
             line_no = reader.line_num
             if not row or not "".join(row).strip() or row[0].strip().startswith("#"):
                 continue
-            if not header:
-                _check_header(row, path, line_no)
-                header = True
+            if not width:
+                width = _check_header(row, path, line_no)
                 continue
-            values = _force_row(row, path, line_no)
+            values = _force_row(row, path, line_no, width)
             if times and values[0] <= times[-1]:
                 raise FormatError(
                     path, line_no, f"time {values[0]:g} s does not increase (after {times[-1]:g})"
@@ -327,14 +341,30 @@ def read_force_csv(path: str | Path) -> tuple[FloatArray, FloatArray]:
         raise FormatError(path, reader.line_num, f"malformed CSV: {exc}") from None
     if not times:
         raise FormatError(path, None, "no force samples")
-    return np.array(times), np.array(rows)
+    table = np.array(rows)
+    clutch = table[:, 3] > 0.5 if width == 5 else np.zeros(len(times), dtype=bool)
+    return np.array(times), table[:, :3], clutch
 
 
-def _check_header(row: list[str], path: Path, line_no: int) -> None:
-    if tuple(c.strip() for c in row) != _CSV_HEADER:
+def write_hand_csv(path: str | Path, t: FloatArray, force: FloatArray, clutch: np.ndarray) -> None:
+    """Write what :func:`read_hand_csv` reads: one row per sample, numbers written so that
+    they read back exactly (``repr``), so a replay reproduces the forces bit for bit."""
+    lines = [",".join((*_CSV_HEADER, _CLUTCH))]
+    for ti, (fx, fy, tau), c in zip(t.tolist(), force.tolist(), clutch.tolist(), strict=True):
+        lines.append(f"{ti!r},{fx!r},{fy!r},{tau!r},{int(c)}")
+    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _check_header(row: list[str], path: Path, line_no: int) -> int:
+    """The number of columns the header names (4, or 5 with the clutch)."""
+    names = tuple(c.strip() for c in row)
+    if names not in (_CSV_HEADER, (*_CSV_HEADER, _CLUTCH)):
         raise FormatError(
-            path, line_no, f"expected the header {','.join(_CSV_HEADER)}, got {_short(row)}"
+            path,
+            line_no,
+            f"expected the header {','.join(_CSV_HEADER)}[,{_CLUTCH}], got {_short(row)}",
         )
+    return len(names)
 
 
 def _short(row: list[str]) -> str:
@@ -342,15 +372,18 @@ def _short(row: list[str]) -> str:
     return repr(text if len(text) <= 60 else text[:57] + "...")
 
 
-def _force_row(row: list[str], path: Path, line_no: int) -> list[float]:
-    """One sample ``t, f_x, f_y, tau``: four finite numbers, each within its bound."""
-    if len(row) != len(_CSV_HEADER):
-        raise FormatError(path, line_no, f"expected 4 columns t,f_x,f_y,tau, got {len(row)}")
+def _force_row(row: list[str], path: Path, line_no: int, width: int = 4) -> list[float]:
+    """One sample ``t, f_x, f_y, tau[, clutch]``: finite numbers, each within its bound."""
+    if len(row) != width:
+        names = ",".join((*_CSV_HEADER, _CLUTCH)[:width])
+        raise FormatError(path, line_no, f"expected {width} columns {names}, got {len(row)}")
     try:
         values = [float(v) for v in row]
     except ValueError:
         raise FormatError(path, line_no, f"not a number in {_short(row)}") from None
-    for name, v, limit, unit in zip(_CSV_HEADER, values, _CSV_LIMITS, _CSV_UNITS, strict=True):
+    if width == 5 and values[4] not in (0.0, 1.0):
+        raise FormatError(path, line_no, f"clutch is 0 or 1, got {row[4].strip()!r}")
+    for name, v, limit, unit in zip(_CSV_HEADER, values, _CSV_LIMITS, _CSV_UNITS, strict=False):
         low = 0.0 if name == "t" else -limit  # replay time starts with the run
         if not math.isfinite(v):
             raise FormatError(path, line_no, f"{name} is not a finite number: {v}")
@@ -362,13 +395,19 @@ def _force_row(row: list[str], path: Path, line_no: int) -> list[float]:
 
 
 class ReplayOperator:
-    """Replays a recorded hand-force time series, linearly interpolated; zero after its end."""
+    """Replays a recorded hand-force time series, linearly interpolated; zero after its end.
+
+    A recorded ``clutch`` (N,) holds from each sample to the next (a zero-order hold).
+    """
 
     name = "replay"
 
-    def __init__(self, times_s: FloatArray, forces: FloatArray) -> None:
+    def __init__(
+        self, times_s: FloatArray, forces: FloatArray, clutch: np.ndarray | None = None
+    ) -> None:
         self.times_s = np.asarray(times_s, dtype=float)
         self.forces = np.asarray(forces, dtype=float)
+        self.clutch = None if clutch is None or not np.any(clutch) else np.asarray(clutch, bool)
 
     def warmup(self) -> None:
         return None  # nothing compiled
@@ -378,4 +417,7 @@ class ReplayOperator:
         if t > self.times_s[-1]:
             return OperatorAction(force=np.zeros(3))
         force = np.array([np.interp(t, self.times_s, self.forces[:, i]) for i in range(3)])
-        return OperatorAction(force=force)
+        if self.clutch is None:
+            return OperatorAction(force=force)
+        j = int(np.searchsorted(self.times_s, t, side="right")) - 1
+        return OperatorAction(force=force, clutch=bool(self.clutch[j]) if j >= 0 else False)

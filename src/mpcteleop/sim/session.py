@@ -19,7 +19,7 @@ from ..params import MAX_RUN_DURATION_S, OperatorParams, SystemParams
 from ..report.metrics import run_metrics
 from ..report.plots import plot_run
 from .loop import RunInfo, run
-from .operators import CarelessOperator, Operator, PathOperator, ReplayOperator, read_force_csv
+from .operators import CarelessOperator, Operator, PathOperator, ReplayOperator, read_hand_csv
 from .scenarios import get_scenario
 from .trace import Trace
 from .world import World, load_world
@@ -124,8 +124,8 @@ def make_operator(spec: str, world: World, params: SystemParams) -> Operator:
     if spec == "careless":
         return CarelessOperator(params.operator, float(start[2]))
     if spec.startswith("replay:"):
-        times, forces = read_force_csv(spec.removeprefix("replay:"))
-        return ReplayOperator(times, forces)
+        times, forces, clutch = read_hand_csv(spec.removeprefix("replay:"))
+        return ReplayOperator(times, forces, clutch)
     raise ScenarioError(f"unknown operator {spec!r}; use path, careless or replay:FILE")
 
 

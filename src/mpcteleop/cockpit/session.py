@@ -1,0 +1,279 @@
+"""The cockpit's simulation thread: the loop paced to the wall clock, its controls, its frames.
+
+One :class:`DriveSession` owns the :class:`~mpcteleop.sim.loop.Simulation` and is the only
+thread that touches it. The server hands it the driver's input (through the coupling
+operator, read at the next tick) and controls (a queue, drained between ticks); it hands
+the server JSON texts to broadcast: a frame every :data:`FRAME_TICKS` ticks (100 Hz), the
+world after a reset or a switch, and the outcome of a recording.
+
+A recording starts from a reset (the world's start pose, the run's seed), so that the
+hand-force CSV it writes replays to the same trajectory through ``mpcteleop simulate
+--operator replay:FILE`` (the CSV carries every tick's hand force and clutch, written to
+read back exactly).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import queue
+import shlex
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..avoidance.registry import ASSISTS, make_assist
+from ..errors import MpcteleopError
+from ..outputs import json_text, output_dir
+from ..params import SystemParams
+from ..sim.loop import RunInfo, Simulation
+from ..sim.operators import write_hand_csv
+from ..sim.session import RunSpec, resolve_world, write_run
+from ..sim.world import World
+from .coupling import CouplingGains, CouplingOperator
+from .frames import frame, world_message
+from .pacing import Pacer
+from .schema import ConfigMessage, ControlMessage
+
+__all__ = ["FRAME_TICKS", "MAX_RECORDING_S", "DriveSession", "DriveSetup", "WorldChoice"]
+
+FRAME_TICKS = 10  # a frame every 10 ms: input-to-frame latency stays within the 20 ms target
+MAX_RECORDING_S = 600.0  # a recording stops and is written after 10 min (memory)
+_KEEP_S = 10.0  # without a recording, the simulation keeps only this much history
+_MAX_BATCH = 200  # ticks run between two looks at the controls, when catching up
+_BEHIND_RTF = 0.95  # below this real-time factor the terminal is told
+_BEHIND_EVERY_S = 5.0
+
+
+@dataclass(frozen=True, slots=True)
+class WorldChoice:
+    """A world the page may choose: a built-in scenario or the ``--world`` file."""
+
+    scenario: str | None = None
+    world_file: str | None = None
+    # x [m], y [m], theta [deg] as given: a replay converts the same degrees the same way
+    start_deg: tuple[float, float, float] | None = None
+
+    def spec(self) -> RunSpec:
+        start = None
+        if self.start_deg is not None:
+            x, y, th = self.start_deg
+            start = (x, y, math.radians(th))
+        return RunSpec(scenario=self.scenario, world_file=self.world_file, start=start)
+
+    def cli_args(self) -> list[str]:
+        """The ``simulate`` options that select this world."""
+        args = ["--scenario", self.scenario] if self.scenario else ["--world", str(self.world_file)]
+        if self.start_deg is not None:
+            args += ["--start", ",".join(repr(v) for v in self.start_deg)]
+        return args
+
+
+@dataclass(frozen=True, slots=True)
+class DriveSetup:
+    """What ``mpcteleop drive`` was asked: the worlds on offer, the first choice, the rest."""
+
+    params: SystemParams
+    worlds: dict[str, WorldChoice]
+    world: str
+    assist: str
+    out_dir: Path
+    preset_args: list[str] = field(default_factory=list)  # --preset/--params, for replays
+    seed: int = 0
+
+
+class DriveSession:
+    """The simulation thread (module notes); ``send`` broadcasts one JSON text to the pages."""
+
+    def __init__(self, setup: DriveSetup, send: Callable[[str], None]) -> None:
+        self.setup = setup
+        self._send = send
+        self.operator = CouplingOperator(CouplingGains.from_params(setup.params))
+        self._commands: queue.Queue[ControlMessage | ConfigMessage] = queue.Queue()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.world_name, self.assist_name = setup.world, setup.assist
+        self._world: World | None = None
+        self._sim: Simulation | None = None
+        self._pacer = Pacer(setup.params.sim.tick_s)
+        self._recording = False
+        self._world_text = ""
+        self._last_sweep = self._last_solve = -1
+        self._behind_told = 0.0
+
+    # ------------------------------------------------------------------ from other threads
+
+    def start(self) -> None:
+        """Build the first simulation here (its errors reach the caller), then run the loop."""
+        self._build()
+        self._thread = threading.Thread(target=self._loop, name="mpcteleop-sim", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+
+    def submit(self, message: ControlMessage | ConfigMessage) -> None:
+        """A control or a switch, carried out by the loop between two ticks."""
+        self._commands.put(message)
+
+    @property
+    def world_text(self) -> str:
+        """The current world message (for a page that just connected)."""
+        return self._world_text
+
+    def hello(self, role: str) -> dict[str, Any]:
+        g = self.operator.gains
+        return {
+            "type": "hello",
+            "role": role,
+            "worlds": list(self.setup.worlds),
+            "assists": sorted(ASSISTS),
+            "gains": {"stiffness": g.stiffness, "damping": g.damping, "limit": g.limit},
+            "stale_after_s": self.operator.stale_after_s,
+        }
+
+    # ------------------------------------------------------------------ the loop's thread
+
+    def _build(self) -> None:
+        """A fresh simulation of the chosen world and assistance, at the start pose."""
+        setup = self.setup
+        world, _, label = resolve_world(setup.worlds[self.world_name].spec())
+        assist = make_assist(self.assist_name, setup.params)
+        info = RunInfo(scenario=label, assist=self.assist_name, operator="cockpit", seed=setup.seed)
+        keep = None if self._recording else round(_KEEP_S / setup.params.sim.tick_s)
+        self._sim = Simulation(
+            world, setup.params, assist, self.operator, setup.seed, info, keep_ticks=keep
+        )
+        self._world = world
+        self._pacer = Pacer(setup.params.sim.tick_s)
+        self._last_sweep = self._last_solve = -1
+        self._world_text = json.dumps(
+            world_message(world, self.world_name, self.assist_name, setup.params)
+        )
+        self._send(self._world_text)
+
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            self._drain()
+            sim, pacer = self._sim, self._pacer
+            assert sim is not None  # built in start()
+            for _ in range(min(pacer.due(), _MAX_BATCH)):
+                sim.step()
+                pacer.ticked()
+                if sim.n % FRAME_TICKS == 0:
+                    self._publish(sim)
+                if self._recording and sim.t_s >= MAX_RECORDING_S:
+                    self._finish_recording()
+            if pacer.paused:
+                self._publish(sim)
+                self._stop.wait(0.05)
+            else:
+                self._tell_if_behind()
+                time.sleep(pacer.seconds_to_next())
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                msg = self._commands.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                self._apply(msg)
+            except MpcteleopError as exc:  # a world file gone bad, a parameter refused
+                self._send(json.dumps({"type": "error", "error": str(exc)}))
+
+    def _apply(self, msg: ControlMessage | ConfigMessage) -> None:
+        if isinstance(msg, ConfigMessage):
+            self.world_name = msg.world or self.world_name
+            self.assist_name = msg.assist or self.assist_name
+            self._recording = False
+            self._build()
+        elif msg.action == "reset":
+            self._recording = False
+            self._build()
+        elif msg.action == "pause":
+            self._pacer.pause()
+        elif msg.action == "resume":
+            self._pacer.resume()
+        elif msg.action == "record":
+            self._recording = True
+            self._build()
+        elif msg.action == "stop" and self._recording:
+            self._finish_recording()
+
+    def _publish(self, sim: Simulation) -> None:
+        snap = sim.snapshot()
+        pacer, op = self._pacer, self.operator
+        rtf = pacer.realtime_factor()
+        cursor = op.cursor
+        state = {
+            "rtf": round(rtf, 3) if rtf == rtf else None,
+            "paused": pacer.paused,
+            "recording": round(sim.t_s, 1) if self._recording else None,
+            "stale": op.stale,
+            "ack": op.applied_seq,
+            "cursor": None if cursor is None else [round(v, 5) for v in cursor],
+        }
+        self._send(json.dumps(frame(snap, state, self._last_sweep, self._last_solve)))
+        self._last_sweep, self._last_solve = snap.sweep, snap.solves
+
+    def _tell_if_behind(self) -> None:
+        rtf = self._pacer.realtime_factor()
+        now = time.monotonic()
+        if rtf < _BEHIND_RTF and now - self._behind_told > _BEHIND_EVERY_S:
+            self._behind_told = now
+            print(
+                f"mpcteleop drive: behind real time, real-time factor {rtf:.2f}",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    def _finish_recording(self) -> None:
+        """Hand the recorded trace to a writer thread; the loop drives on."""
+        sim = self._sim
+        assert sim is not None
+        trace = sim.trace()
+        sim.keep_last(round(_KEEP_S / self.setup.params.sim.tick_s))
+        self._recording = False
+        choice = self.setup.worlds[self.world_name]
+        threading.Thread(
+            target=self._write, args=(trace, choice, self.assist_name), daemon=True
+        ).start()
+
+    def _write(self, trace: Any, choice: WorldChoice, assist: str) -> None:
+        try:
+            target = _next_run_dir(self.setup.out_dir)
+            with output_dir(target, option="--out", force=False, marker="manifest.json") as tmp:
+                write_run(trace, tmp)
+                csv = tmp / "hand_force.csv"
+                write_hand_csv(csv, trace["t"], trace["f_m"], trace["clutch"])
+                replay = self._replay_command(target, choice, assist, trace)
+                (tmp / "replay.txt").write_text(replay + "\n", encoding="utf-8")
+            print(f"mpcteleop drive: recorded {target}\n  replay: {replay}", flush=True)
+            self._send(json_text({"type": "recorded", "path": str(target), "replay": replay}, None))
+        except (MpcteleopError, OSError) as exc:
+            self._send(json.dumps({"type": "error", "error": f"recording not written: {exc}"}))
+
+    def _replay_command(self, target: Path, choice: WorldChoice, assist: str, trace: Any) -> str:
+        n = trace["t"].shape[0]
+        args = [
+            "mpcteleop", "simulate", *choice.cli_args(), "--assist", assist,
+            *self.setup.preset_args, "--operator", f"replay:{target / 'hand_force.csv'}",
+            "--duration", f"{n * self.setup.params.sim.tick_s:.3f}",
+            "--seed", str(self.setup.seed), "--out", str(target.parent / (target.name + "-replay")),
+        ]  # fmt: skip
+        return shlex.join(args)
+
+
+def _next_run_dir(out: Path) -> Path:
+    """``out/run-001``, ``run-002`` ...: the first that does not exist."""
+    i = 1
+    while (out / f"run-{i:03d}").exists():
+        i += 1
+    return out / f"run-{i:03d}"
