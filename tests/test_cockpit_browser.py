@@ -149,10 +149,11 @@ def test_dragging_toward_a_wall_under_mpc_lines_stops_short_and_pushes_back(
     x0 = _frame(page)["x_s"]
     _drag(page, 0.0, 0.95)
     page.wait_for_function("cockpit.feltArrowPx > 5", timeout=10000)  # f_c drawn
+    time.sleep(2.0)  # keep pushing at the wall
     page.screenshot(path=str(tmp_path / "cockpit.png"))
     if os.environ.get("MPCTELEOP_SCREENSHOT"):
         shutil.copy(tmp_path / "cockpit.png", ROOT / "docs" / "cockpit.png")
-    time.sleep(5.0)  # keep pushing at the wall
+    time.sleep(3.0)
     f = _frame(page)
     page.mouse.up()
     assert np.hypot(f["x_s"][0] - x0[0], f["x_s"][1] - x0[1]) > 0.1  # it moved

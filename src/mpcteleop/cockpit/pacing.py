@@ -77,12 +77,13 @@ class Pacer:
         return self._paused_at is not None
 
     def realtime_factor(self) -> float:
-        """Simulated over wall time across the last ``window_s`` (1.0 on time; NaN: no data)."""
+        """Simulated over wall time across the last ``window_s`` (1.0 on time; NaN until half
+        a window of ticks was seen, so that the first ticks after a reset do not alarm)."""
         if len(self._history) < 2:
             return math.nan
         (w0, n0), (w1, n1) = self._history[0], self._history[-1]
         span = w1 - w0
-        return (n1 - n0) * self.tick_s / span if span > 0 else math.nan
+        return (n1 - n0) * self.tick_s / span if span >= 0.5 * self.window_s else math.nan
 
     def lateness_p99_ms(self) -> float:
         """99th percentile of the recent ticks' lateness [ms]."""

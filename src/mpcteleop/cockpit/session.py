@@ -104,6 +104,7 @@ class DriveSession:
         self._world_text = ""
         self._last_sweep = self._last_solve = -1
         self._behind_told = 0.0
+        self._late_p99_ms = float("nan")  # refreshed once a second (a percentile is not free)
 
     # ------------------------------------------------------------------ from other threads
 
@@ -167,6 +168,8 @@ class DriveSession:
                 sim.step()
                 pacer.ticked()
                 if sim.n % FRAME_TICKS == 0:
+                    if sim.n % 1000 == 0:
+                        self._late_p99_ms = pacer.lateness_p99_ms()
                     self._publish(sim)
                 if self._recording and sim.t_s >= MAX_RECORDING_S:
                     self._finish_recording()
@@ -213,7 +216,10 @@ class DriveSession:
         rtf = pacer.realtime_factor()
         cursor = op.cursor
         state = {
-            "rtf": round(rtf, 3) if rtf == rtf else None,
+            "rtf": round(rtf, 3) if math.isfinite(rtf) else None,
+            "late_p99_ms": (
+                round(self._late_p99_ms, 2) if math.isfinite(self._late_p99_ms) else None
+            ),
             "paused": pacer.paused,
             "recording": round(sim.t_s, 1) if self._recording else None,
             "stale": op.stale,
