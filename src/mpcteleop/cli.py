@@ -21,8 +21,9 @@ from .cli_args import (
     params_from_args,
     start_pose,
 )
-from .errors import MpcteleopError
+from .errors import ConfigError, MpcteleopError
 from .outputs import output_dir
+from .ros_cli import add_export_parser, add_replay_parser, add_ros_option, ros_imports
 
 __all__ = ["main"]
 
@@ -59,12 +60,31 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     params = params_from_args(args)
     if args.duration is not None:
         check_duration(args.duration, params, "--duration", assisted=args.assist != "none")
+    if args.bag is not None or args.foxglove is not None:
+        ros_imports()
+    if args.bag is not None and Path(args.bag).exists() and not args.force:
+        raise ConfigError(f"--bag {args.bag}: already exists; use --force to replace it")
+    live = _live_view(args, spec, params)
     with output_dir(args.out, option="--out", force=args.force, marker="manifest.json") as tmp:
         bar, update = _progress_bar("simulate", not args.quiet)
-        trace = simulate(spec, params, progress=update)  # type: ignore[arg-type]
+        try:
+            trace = simulate(
+                spec,
+                params,
+                progress=update,  # type: ignore[arg-type]
+                observer=live.observe if live is not None else None,
+            )
+        finally:
+            if live is not None:
+                live.close()
         if bar is not None:
             bar.close()
         metrics = write_run(trace, tmp)
+    if args.bag is not None:
+        from .ros.trace_export import export_trace
+
+        count = export_trace(trace, args.bag, force=args.force, option="--bag")
+        print(f"wrote {args.bag} (rosbag2-mcap, {count} messages)")
     print(
         f"{metrics['scenario']}: assist={metrics['assist']} operator={metrics['operator']} "
         f"seed={metrics['seed']} collisions={metrics['collisions']} "
@@ -74,6 +94,20 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     )
     print(f"wrote {args.out}/trace.npz, manifest.json, metrics.json, run.png")
     return 0
+
+
+def _live_view(args: argparse.Namespace, spec: Any, params: Any) -> Any:
+    """The Foxglove server ``--foxglove`` asks for, or None."""
+    if args.foxglove is None:
+        return None
+    from .ros.live import LiveView, parse_address
+    from .sim.session import resolve_world
+
+    host, port = parse_address(args.foxglove)
+    world, _, _ = resolve_world(spec)
+    live = LiveView(params, world.walls, host=host, port=port)
+    print(f"serving the run to Foxglove at ws://{live.address}", file=sys.stderr)
+    return live
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -132,6 +166,7 @@ def _build_parser() -> argparse.ArgumentParser:
     add_force_option(sim, "run folder at --out")
     add_params_options(sim)
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_ros_option(sim)
     sim.set_defaults(func=_cmd_simulate)
 
     rep = sub.add_parser("reproduce", help="reproduce the experiments of chapter 6 and report")
@@ -146,6 +181,8 @@ def _build_parser() -> argparse.ArgumentParser:
     scen = sub.add_parser("scenarios", help="list the built-in scenarios")
     scen.set_defaults(func=_cmd_scenarios)
 
+    add_export_parser(sub)
+    add_replay_parser(sub)
     from .lines_cli import add_lines_parser, run_lines
 
     add_lines_parser(sub).set_defaults(func=run_lines)

@@ -7,6 +7,7 @@ never exceptions. These errors are for bad input at the edges: files, configurat
 from __future__ import annotations
 
 __all__ = [
+    "BagError",
     "CacheError",
     "CacheWarning",
     "ConfigError",
@@ -46,3 +47,9 @@ class CacheError(MpcteleopError):
 class CacheWarning(RuntimeWarning):
     """The compiled-code cache falls back to another folder, or to compiling in every
     process, because the folder asked for cannot be written."""
+
+
+class BagError(MpcteleopError, ValueError):
+    """A robot bag cannot be replayed or written as asked: a missing topic, a topic of the
+    wrong type, stamps that go back, a truncated file; the message names the bag and the
+    topic, or the offset, and the value."""

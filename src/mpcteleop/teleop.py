@@ -27,8 +27,10 @@ __all__ = [
     "controller_tick",
     "felt_force",
     "felt_force_factored",
+    "felt_force_of_command",
     "filter_gain",
     "master_velocity_command",
+    "operator_force_for_command",
     "pantograph_jacobian",
     "projection_blocks",
     "projections",
@@ -296,6 +298,41 @@ def controller_tick(
     out[0:3] = xd_m_des
     out[3:5] = qd_s_des
     out[5:8] = f_c
+
+
+def felt_force_of_command(p: TeleopParams, theta: float, c_d: FloatArray) -> FloatArray:
+    """The felt force (3.24) of a held autonomous command ``c_d`` (3,) at heading ``theta``.
+
+    The same kernels and factors as :func:`controller_tick`, for consumers that know only the
+    robot's pose and the command (a replay of a recorded bag).
+    """
+    J = robot_jacobian(float(theta))
+    _, _, pinv = projection_blocks(J, J, p.w_x, p.w_c)
+    a = np.asarray(p.admittance, dtype=float)
+    return np.asarray(
+        felt_force_factored(a, J, J, p.w_x, p.w_c, pinv, np.asarray(c_d, dtype=float))
+    )
+
+
+def operator_force_for_command(p: TeleopParams, theta: float, qd: FloatArray) -> FloatArray:
+    """The hand force f_m (3,) whose steady state is the robot command ``qd`` = (v, omega).
+
+    Inverts (3.14) and (3.21) without assistance (c_d = 0) in the steady state the operator
+    holds: the tracking error ``k_p X_m - X_s`` is zero, the filters (3.15) have settled,
+    the master tracks the slave (``k_p Xd_m = Xd_s``) and the robot moves at its command
+    (``Xd_s = J_s qd``). Then (3.14) reads ``Xd_s_des = a k_h f_m + (I - Omega) J_s qd`` and
+    (3.21) ``qd = r J_s^+ Xd_s_des`` with ``r = w_x / (w_x + w_c)``, so
+    ``a k_h f_m = J_s (qd / r - J_s^+ (I - Omega) J_s qd)``: the force in the range of J_s
+    (the operator does not push the robot sideways). Used to recover an operator's intent
+    from a recorded ``cmd_vel`` when a bag has no force topic.
+    """
+    J = robot_jacobian(float(theta))
+    q = np.asarray(qd, dtype=float).reshape(2)
+    r = p.w_x / (p.w_x + p.w_c)
+    j_plus = np.linalg.pinv(J)
+    carried = j_plus @ ((1.0 - np.asarray(p.omega, dtype=float)) * (J @ q))
+    xd = J @ (q / r - carried)
+    return np.asarray(xd / (np.asarray(p.admittance, dtype=float) * p.k_h))
 
 
 def teleop_gains(p: TeleopParams) -> Gains:

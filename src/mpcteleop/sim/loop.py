@@ -32,7 +32,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -56,6 +56,7 @@ __all__ = ["RunInfo", "run"]
 
 _NEAR_REFRESH_TICKS = 50  # how often the robot's list of nearby walls is refreshed
 _STOP_CHECK_TICKS = 100  # how often ``stop_when`` is asked
+_OBSERVE_TICKS = 20  # how often ``observer`` is shown the run (50 Hz: a live view's rate)
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,7 @@ def run(
     progress: Callable[[float], None] | None = None,
     handle_start: FloatArray | None = None,
     stop_when: Callable[[FloatArray], bool] | None = None,
+    observer: Callable[[dict[str, Any]], None] | None = None,
 ) -> Trace:
     """Simulate the teleoperated robot in ``world`` for ``duration_s`` and return its trace.
 
@@ -118,6 +120,10 @@ def run(
         a displaced handle starts the run with a tracking error ``-k_p handle_start``
     stop_when : asked every ``_STOP_CHECK_TICKS`` with the robot pose (3,); True ends the
         run there (for example at the goal), and the trace holds the ticks run so far
+    observer : shown the run every ``_OBSERVE_TICKS`` after the tick is recorded (a live
+        view), as a dict: ``t`` [s], ``x_s``, ``f_m``, ``f_c``, ``c_d`` (3,), the latest
+        ``sweep`` (U, 2) world points or None, the latest ``predicted`` (k, 3) plan or None,
+        and the obstacle model's ``points`` (P, 2) and ``segments`` (S, 4); read-only
     """
     if world.start is None:
         raise ValueError(f"world {world.name!r} has no start pose; give one")
@@ -256,6 +262,16 @@ def run(
         rec.collision[n] = r_state.in_contact
         rec.clutch[n] = action.clutch
         rec.hold[n] = held
+        if observer is not None and n % _OBSERVE_TICKS == 0:
+            observer(
+                {
+                    "t": t, "x_s": r_state.pose, "f_m": f_m, "f_c": f_c, "c_d": c_d,
+                    "sweep": sonar_points[-1] if sonar_points else None,
+                    "predicted": mpc_rows[-1][4] if mpc_rows else None,
+                    "points": mapper.points() if mapper is not None else np.zeros((0, 2)),
+                    "segments": mapper.segments() if mapper is not None else np.zeros((0, 4)),
+                }
+            )  # fmt: skip
         if progress is not None and n % 1000 == 0:
             progress(n / max(n_ticks, 1))
         if stop_when is not None and n % _STOP_CHECK_TICKS == 0 and stop_when(r_state.pose):

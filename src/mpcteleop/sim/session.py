@@ -134,11 +134,13 @@ def simulate(
     params: SystemParams,
     progress: Callable[[float], None] | None = None,
     assist_override: Assistance | None = None,
+    observer: Callable[[dict[str, Any]], None] | None = None,
 ) -> Trace:
     """Run ``spec`` and return its trace.
 
     A scenario's own operator model replaces ``params.operator``; ``assist_override`` runs
-    a ready-made assistance instead of building ``spec.assist`` (to wrap or instrument one).
+    a ready-made assistance instead of building ``spec.assist`` (to wrap or instrument one);
+    ``observer`` is shown the run as it goes (see :func:`~mpcteleop.sim.loop.run`).
     """
     check_seed(spec.seed)
     world, default_duration, label, operator_params = _resolve(spec)
@@ -149,7 +151,17 @@ def simulate(
     operator = make_operator(spec.operator, world, params)
     assist = assist_override if assist_override is not None else make_assist(spec.assist, params)
     info = RunInfo(scenario=label, assist=spec.assist, operator=spec.operator, seed=spec.seed)
-    return run(world, params, assist, operator, duration, spec.seed, info=info, progress=progress)
+    return run(
+        world,
+        params,
+        assist,
+        operator,
+        duration,
+        spec.seed,
+        info=info,
+        progress=progress,
+        observer=observer,
+    )
 
 
 def write_run(trace: Trace, out: str | Path) -> dict[str, Any]:

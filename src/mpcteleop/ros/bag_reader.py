@@ -1,0 +1,267 @@
+"""A recorded robot bag as arrays for the open-loop replay, checked on the way in.
+
+Reads ROS 1 bags and rosbag2 bags (MCAP or sqlite3) through ``rosbags``' ``AnyReader``:
+odometry (``nav_msgs/Odometry``), sonar (``sensor_msgs/PointCloud`` as RosAria publishes
+it, or ``PointCloud2`` with float ``x``, ``y`` fields), and the hand force
+(``geometry_msgs/WrenchStamped``) or, without one, the command (``geometry_msgs/Twist``).
+Stamps are the messages' header stamps (the bag's receive time for the unstamped Twist).
+
+Every problem a user can fix is a :class:`~mpcteleop.errors.BagError` naming the bag and
+the topic: a missing topic (with the topics the bag has), a wrong type, a stamp earlier
+than the one before it (with its index), a bag that cannot be read to its end (the
+message count reached, the storage's own message).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+
+from ..errors import BagError
+from ..geometry import FloatArray
+from ..params import SystemParams
+from ..teleop import operator_force_for_command
+from .frames import to_base, yaw_of
+from .messages import ros2_typestore
+
+__all__ = ["Recording", "open_reader", "read_recording"]
+
+_WORLD_FRAMES = frozenset({"odom", "map", "world"})
+_POSE_TYPES = ("nav_msgs/msg/Odometry",)
+_SONAR_TYPES = ("sensor_msgs/msg/PointCloud", "sensor_msgs/msg/PointCloud2")
+_FORCE_TYPES = ("geometry_msgs/msg/WrenchStamped",)
+_CMD_TYPES = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
+_PC2_FLOATS = {7: "f4", 8: "f8"}  # sensor_msgs/PointField FLOAT32, FLOAT64
+
+
+@dataclass(frozen=True)
+class Recording:
+    """What the replay needs from a bag, in SI, with stamps in ns.
+
+    Attributes
+    ----------
+    source : the bag's path
+    pose_ns : (P,) odometry stamps, non-decreasing; pose : (P, 3) x [m], y [m], theta [rad]
+    xd : (P, 3) task velocity in the world frame [m/s, m/s, rad/s]
+    sweep_ns : (M,) sonar stamps; sweeps : (M, U, 2) echoes in the robot frame [m], one row
+        per transducer of the parameters, NaN for no echo
+    force_ns : (F,) hand-force stamps; force : (F, 3) f_m [N, N, N m]
+    force_source : how the force was obtained (a topic, or derived from cmd_vel)
+    notes : what the reader assumed, for the user
+    """
+
+    source: str
+    pose_ns: np.ndarray
+    pose: FloatArray
+    xd: FloatArray
+    sweep_ns: np.ndarray
+    sweeps: FloatArray
+    force_ns: np.ndarray
+    force: FloatArray
+    force_source: str
+    notes: tuple[str, ...] = ()
+
+
+def open_reader(path: str | Path) -> AnyReader:
+    """An open ``AnyReader`` on a ROS 1 bag file or a rosbag2 folder; BagError if not one."""
+    p = Path(path)
+    if not p.exists():
+        raise BagError(f"{p}: no such bag")
+    reader = AnyReader([p], default_typestore=ros2_typestore())
+    try:
+        reader.open()
+    except Exception as exc:  # rosbags raises several kinds for files it cannot parse
+        raise BagError(f"{p}: cannot be read as a bag: {exc}") from None
+    return reader
+
+
+def _connections(reader: AnyReader, bag: Path, topic: str, allowed: tuple[str, ...]) -> list[Any]:
+    conns = [c for c in reader.connections if c.topic == topic]
+    if not conns:
+        have = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
+        raise BagError(f"{bag}: topic {topic} not found; the bag has: {have}")
+    for c in conns:
+        if c.msgtype not in allowed:
+            raise BagError(
+                f"{bag}: topic {topic} has type {c.msgtype}; expected {' or '.join(allowed)}"
+            )
+    return conns
+
+
+def _messages(reader: AnyReader, bag: Path, conns: list[Any]) -> Iterator[tuple[int, Any]]:
+    """(bag time [ns], message) of ``conns``; a read that fails names the message reached."""
+    count = 0
+    topic = conns[0].topic
+    it = reader.messages(connections=conns)
+    while True:
+        try:
+            conn, ns, raw = next(it)
+            msg = reader.deserialize(raw, conn.msgtype)
+        except StopIteration:
+            return
+        except Exception as exc:  # truncated chunks and records surface as many kinds
+            raise BagError(
+                f"{bag}: topic {topic}: the bag cannot be read past message {count} "
+                f"(truncated or corrupt): {exc}"
+            ) from None
+        count += 1
+        yield ns, msg
+
+
+def _stamp(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _check_order(bag: Path, topic: str, ns: np.ndarray) -> None:
+    back = np.flatnonzero(np.diff(ns) < 0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise BagError(
+            f"{bag}: topic {topic}: stamps go back at message {i}: "
+            f"{ns[i] * 1e-9:.9f} s after {ns[i - 1] * 1e-9:.9f} s"
+        )
+
+
+def _cloud_xy(msg: Any, typename: str, bag: Path, topic: str) -> FloatArray:
+    if typename == "sensor_msgs/msg/PointCloud":
+        return np.array([(p.x, p.y) for p in msg.points], dtype=float).reshape(-1, 2)
+    fields = {f.name: f for f in msg.fields}
+    if "x" not in fields or "y" not in fields:
+        raise BagError(f"{bag}: topic {topic}: PointCloud2 without x and y fields")
+    order = ">" if msg.is_bigendian else "<"
+    formats = []
+    for name in ("x", "y"):
+        code = _PC2_FLOATS.get(int(fields[name].datatype))
+        if code is None:
+            raise BagError(
+                f"{bag}: topic {topic}: field {name} is not a float "
+                f"(datatype {fields[name].datatype})"
+            )
+        formats.append(order + code)
+    offsets = [fields["x"].offset, fields["y"].offset]
+    layout = {"names": ["x", "y"], "formats": formats, "offsets": offsets}
+    dtype = np.dtype({**layout, "itemsize": int(msg.point_step)})
+    n = int(msg.width) * int(msg.height)
+    data = np.asarray(msg.data, dtype=np.uint8)
+    if n * int(msg.point_step) > data.size:
+        raise BagError(f"{bag}: topic {topic}: PointCloud2 holds {data.size} bytes for {n} points")
+    cloud = np.frombuffer(data.tobytes(), dtype=dtype, count=n)
+    return np.column_stack((cloud["x"], cloud["y"])).astype(float)
+
+
+def _fit(xy: FloatArray, n_units: int) -> FloatArray:
+    """One row per transducer: the first ``n_units`` points (RosAria's order: the front ring
+    first), NaN rows when the cloud has fewer."""
+    out = np.full((n_units, 2), np.nan)
+    k = min(n_units, xy.shape[0])
+    out[:k] = xy[:k]
+    return out
+
+
+def read_recording(
+    path: str | Path,
+    params: SystemParams,
+    *,
+    pose_topic: str = "/RosAria/pose",
+    sonar_topic: str = "/RosAria/sonar",
+    force_topic: str | None = None,
+    cmd_topic: str = "/RosAria/cmd_vel",
+) -> Recording:
+    """Read the robot's odometry, sonar and hand force (or cmd_vel) from the bag at ``path``.
+
+    Without ``force_topic`` the operator's intent is derived from ``cmd_topic`` through
+    :func:`~mpcteleop.teleop.operator_force_for_command` at the heading of the latest pose,
+    and :attr:`Recording.force_source` says so. Echoes farther from the robot centre than
+    the sonar's range plus the transducer offset are taken as no echo (ARIA reports its
+    maximum range when nothing answers).
+    """
+    bag = Path(path)
+    reader = open_reader(bag)
+    notes: list[str] = []
+    try:
+        pose_conns = _connections(reader, bag, pose_topic, _POSE_TYPES)
+        sonar_conns = _connections(reader, bag, sonar_topic, _SONAR_TYPES)
+        if force_topic is not None:
+            force_conns = _connections(reader, bag, force_topic, _FORCE_TYPES)
+        else:
+            force_conns = _connections(reader, bag, cmd_topic, _CMD_TYPES)
+
+        pose_ns, pose, xd = [], [], []
+        for _, msg in _messages(reader, bag, pose_conns):
+            pose_ns.append(_stamp(msg))
+            p, q, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+            th = yaw_of(q.z, q.w, q.x, q.y)
+            c, s = math.cos(th), math.sin(th)
+            pose.append((p.x, p.y, th))
+            # The twist is in the child frame (base_link, REP 105): rotate it to the world.
+            xd.append(
+                (c * tw.linear.x - s * tw.linear.y, s * tw.linear.x + c * tw.linear.y, tw.angular.z)
+            )
+        if not pose_ns:
+            raise BagError(f"{bag}: topic {pose_topic} has no messages")
+        pose_ns_a = np.asarray(pose_ns, dtype=np.int64)
+        _check_order(bag, pose_topic, pose_ns_a)
+        pose_a = np.asarray(pose, dtype=float)
+
+        n_units = len(params.sonar.units)
+        reach = params.sonar.max_range_m + max(math.hypot(x, y) for x, y, _ in params.sonar.units)
+        sweep_ns, sweeps = [], []
+        for _, msg in _messages(reader, bag, sonar_conns):
+            s_ns = _stamp(msg)
+            xy = _cloud_xy(msg, sonar_conns[0].msgtype, bag, sonar_topic)
+            if msg.header.frame_id.lstrip("/") in _WORLD_FRAMES:
+                i = max(0, int(np.searchsorted(pose_ns_a, s_ns, side="right")) - 1)
+                xy = to_base(pose_a[i], xy)
+            far = np.hypot(xy[:, 0], xy[:, 1]) > reach
+            xy[far] = np.nan
+            sweep_ns.append(s_ns)
+            sweeps.append(_fit(xy, n_units))
+        sweep_ns_a = np.asarray(sweep_ns, dtype=np.int64)
+        _check_order(bag, sonar_topic, sweep_ns_a)
+        if sweeps and np.isnan(np.asarray(sweeps)).all():
+            notes.append(f"{sonar_topic}: no echo within the sonar's range in any sweep")
+
+        force_ns, force = [], []
+        if force_topic is not None:
+            for _, msg in _messages(reader, bag, force_conns):
+                force_ns.append(_stamp(msg))
+                w = msg.wrench
+                force.append((w.force.x, w.force.y, w.torque.z))
+            source = f"recorded hand force {force_topic}"
+        else:
+            stamped = force_conns[0].msgtype.endswith("TwistStamped")
+            for ns, msg in _messages(reader, bag, force_conns):
+                t_ns = _stamp(msg) if stamped else ns
+                tw = msg.twist if stamped else msg
+                i = max(0, int(np.searchsorted(pose_ns_a, t_ns, side="right")) - 1)
+                f = operator_force_for_command(
+                    params.teleop, pose_a[i, 2], np.array([tw.linear.x, tw.angular.z])
+                )
+                force_ns.append(t_ns)
+                force.append(tuple(f))
+            source = (
+                f"derived from {cmd_topic} through the inverse of the teleoperation map "
+                "(steady state, no force topic given)"
+            )
+        force_ns_a = np.asarray(force_ns, dtype=np.int64)
+        _check_order(bag, force_topic or cmd_topic, force_ns_a)
+    finally:
+        reader.close()
+    return Recording(
+        source=str(bag),
+        pose_ns=pose_ns_a,
+        pose=pose_a,
+        xd=np.asarray(xd, dtype=float),
+        sweep_ns=sweep_ns_a,
+        sweeps=np.asarray(sweeps, dtype=float).reshape(-1, n_units, 2),
+        force_ns=force_ns_a,
+        force=np.asarray(force, dtype=float).reshape(-1, 3),
+        force_source=source,
+        notes=tuple(notes),
+    )

@@ -1,0 +1,238 @@
+"""Standard ROS messages built from arrays, with the message classes of a rosbags typestore.
+
+One :class:`Messages` per bag: it holds the typestore (ROS 2 Humble for rosbag2, ROS 1
+Noetic for ROS 1 bags) and builds messages whose fields differ between the two (a ROS 1
+``Header`` has ``seq``; a Humble ``Marker`` has texture fields) with the right shape.
+Poses are planar: ``(x [m], y [m], theta [rad])`` become a position with z = 0 and a
+rotation about z.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+
+from ..geometry import FloatArray
+
+__all__ = ["Messages", "ros1_typestore", "ros2_typestore", "stamp_ns"]
+
+Msg = Any  # rosbags message classes are generated dataclasses without a common base
+
+
+def stamp_ns(t_s: float) -> int:
+    """A trace time [s] as a ROS stamp [ns] (to the nearest nanosecond)."""
+    return round(t_s * 1e9)
+
+
+def ros2_typestore() -> Typestore:
+    """The ROS 2 Humble types, for rosbag2 bags."""
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
+def ros1_typestore() -> Typestore:
+    """The ROS 1 Noetic types, with ``tf2_msgs/TFMessage`` (not in rosbags' Noetic store)."""
+    store = get_typestore(Stores.ROS1_NOETIC)
+    if "tf2_msgs/msg/TFMessage" not in store.types:
+        store.register(
+            get_types_from_msg(
+                "geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"
+            )
+        )
+    return store
+
+
+class Messages:
+    """Builders of the messages of the topic table on one typestore."""
+
+    def __init__(self, store: Typestore) -> None:
+        self.store = store
+        self.t = store.types
+        self._ros1 = "seq" in self.t["std_msgs/msg/Header"].__dataclass_fields__
+        self._marker_fields = set(self.t["visualization_msgs/msg/Marker"].__dataclass_fields__)
+
+    def serialize(self, msg: Msg, typename: str) -> bytes:
+        """The message in the bag's wire format (ROS 1 or CDR)."""
+        if self._ros1:
+            return bytes(self.store.serialize_ros1(msg, typename))
+        return bytes(self.store.serialize_cdr(msg, typename))
+
+    # -- basic pieces ------------------------------------------------------------------
+    def time(self, ns: int) -> Msg:
+        return self.t["builtin_interfaces/msg/Time"](
+            sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000
+        )
+
+    def header(self, ns: int, frame: str) -> Msg:
+        cls = self.t["std_msgs/msg/Header"]
+        if self._ros1:
+            return cls(seq=0, stamp=self.time(ns), frame_id=frame)
+        return cls(stamp=self.time(ns), frame_id=frame)
+
+    def vector(self, x: float, y: float, z: float = 0.0) -> Msg:
+        return self.t["geometry_msgs/msg/Vector3"](x=x, y=y, z=z)
+
+    def point(self, x: float, y: float, z: float = 0.0) -> Msg:
+        return self.t["geometry_msgs/msg/Point"](x=x, y=y, z=z)
+
+    def yaw(self, theta: float) -> Msg:
+        """The quaternion of a rotation by ``theta`` [rad] about z."""
+        half = 0.5 * theta
+        return self.t["geometry_msgs/msg/Quaternion"](
+            x=0.0, y=0.0, z=math.sin(half), w=math.cos(half)
+        )
+
+    def pose(self, x: float, y: float, theta: float) -> Msg:
+        return self.t["geometry_msgs/msg/Pose"](
+            position=self.point(x, y), orientation=self.yaw(theta)
+        )
+
+    def color(self, r: float, g: float, b: float, a: float = 1.0) -> Msg:
+        return self.t["std_msgs/msg/ColorRGBA"](r=r, g=g, b=b, a=a)
+
+    # -- the topics --------------------------------------------------------------------
+    def odometry(self, ns: int, pose: FloatArray, xd_world: FloatArray) -> Msg:
+        """nav_msgs/Odometry: pose in ``odom``, twist in ``base_link`` (REP 105)."""
+        x, y, th = (float(v) for v in pose)
+        c, s = math.cos(th), math.sin(th)
+        vx, vy, w = (float(v) for v in xd_world)
+        cov = np.zeros(36)
+        twist = self.t["geometry_msgs/msg/Twist"](
+            linear=self.vector(c * vx + s * vy, -s * vx + c * vy), angular=self.vector(0.0, 0.0, w)
+        )
+        return self.t["nav_msgs/msg/Odometry"](
+            header=self.header(ns, "odom"),
+            child_frame_id="base_link",
+            pose=self.t["geometry_msgs/msg/PoseWithCovariance"](
+                pose=self.pose(x, y, th), covariance=cov
+            ),
+            twist=self.t["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=cov),
+        )
+
+    def twist(self, v: float, w: float) -> Msg:
+        """geometry_msgs/Twist of a differential drive: (v [m/s], omega [rad/s])."""
+        return self.t["geometry_msgs/msg/Twist"](
+            linear=self.vector(v, 0.0), angular=self.vector(0.0, 0.0, w)
+        )
+
+    def wrench(self, ns: int, frame: str, f: FloatArray) -> Msg:
+        """geometry_msgs/WrenchStamped of a task-space force (f_x [N], f_y [N], tau_z [N m])."""
+        body = self.t["geometry_msgs/msg/Wrench"](
+            force=self.vector(float(f[0]), float(f[1])), torque=self.vector(0.0, 0.0, float(f[2]))
+        )
+        return self.t["geometry_msgs/msg/WrenchStamped"](header=self.header(ns, frame), wrench=body)
+
+    def pose_stamped(self, ns: int, frame: str, pose: FloatArray) -> Msg:
+        return self.t["geometry_msgs/msg/PoseStamped"](
+            header=self.header(ns, frame), pose=self.pose(*(float(v) for v in pose[:3]))
+        )
+
+    def transform(self, ns: int, parent: str, child: str, pose: Sequence[float]) -> Msg:
+        x, y, th = (float(v) for v in pose)
+        tf = self.t["geometry_msgs/msg/Transform"](
+            translation=self.vector(x, y), rotation=self.yaw(th)
+        )
+        return self.t["geometry_msgs/msg/TransformStamped"](
+            header=self.header(ns, parent), child_frame_id=child, transform=tf
+        )
+
+    def tf(self, transforms: list[Msg]) -> Msg:
+        return self.t["tf2_msgs/msg/TFMessage"](transforms=transforms)
+
+    def point_cloud(self, ns: int, frame: str, xy: FloatArray) -> Msg:
+        """sensor_msgs/PointCloud of (P, 2) points [m] in ``frame`` (NaN kept: no echo)."""
+        p32 = self.t["geometry_msgs/msg/Point32"]
+        pts = [p32(x=float(x), y=float(y), z=0.0) for x, y in np.asarray(xy, dtype=np.float32)]
+        return self.t["sensor_msgs/msg/PointCloud"](
+            header=self.header(ns, frame), points=pts, channels=[]
+        )
+
+    def range(
+        self, ns: int, frame: str, range_m: float, fov_rad: float, min_m: float, max_m: float
+    ) -> Msg:
+        """sensor_msgs/Range of one ultrasound reading; no echo is +inf (REP 117)."""
+        cls = self.t["sensor_msgs/msg/Range"]
+        value = range_m if math.isfinite(range_m) else math.inf
+        return cls(
+            header=self.header(ns, frame),
+            radiation_type=cls.ULTRASOUND,
+            field_of_view=fov_rad,
+            min_range=min_m,
+            max_range=max_m,
+            range=value,
+        )
+
+    def path(self, ns: int, frame: str, poses: FloatArray) -> Msg:
+        """nav_msgs/Path of (k, 3) poses, one stamped pose per row (rows with NaN dropped)."""
+        rows = [p for p in np.asarray(poses, dtype=float).reshape(-1, 3) if np.all(np.isfinite(p))]
+        return self.t["nav_msgs/msg/Path"](
+            header=self.header(ns, frame), poses=[self.pose_stamped(ns, frame, p) for p in rows]
+        )
+
+    def marker(
+        self,
+        ns: int,
+        frame: str,
+        namespace: str,
+        marker_id: int,
+        kind: int,
+        action: int,
+        points: FloatArray | None = None,
+        scale: float = 0.05,
+        color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
+    ) -> Msg:
+        """visualization_msgs/Marker; ``points`` (P, 2) in ``frame`` for lists and strips."""
+        cls = self.t["visualization_msgs/msg/Marker"]
+        pts = [] if points is None else [self.point(float(x), float(y)) for x, y in points]
+        fields: dict[str, Any] = {
+            "header": self.header(ns, frame),
+            "ns": namespace,
+            "id": marker_id,
+            "type": kind,
+            "action": action,
+            "pose": self.pose(0.0, 0.0, 0.0),
+            "scale": self.vector(scale, scale, scale),
+            "color": self.color(*color),
+            "lifetime": self.t["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
+            "frame_locked": False,
+            "points": pts,
+            "colors": [],
+            "text": "",
+            "mesh_resource": "",
+            "mesh_use_embedded_materials": False,
+        }
+        if "texture" in self._marker_fields:  # Humble's extras, empty
+            fields["texture_resource"] = ""
+            fields["texture"] = self.t["sensor_msgs/msg/CompressedImage"](
+                header=self.header(0, ""), format="", data=np.zeros(0, dtype=np.uint8)
+            )
+            fields["uv_coordinates"] = []
+            fields["mesh_file"] = self.t["visualization_msgs/msg/MeshFile"](
+                filename="", data=np.zeros(0, dtype=np.uint8)
+            )
+        return cls(**fields)
+
+    def marker_array(self, markers: list[Msg]) -> Msg:
+        return self.t["visualization_msgs/msg/MarkerArray"](markers=markers)
+
+    def diagnostics(
+        self, ns: int, name: str, level: int, message: str, values: dict[str, str]
+    ) -> Msg:
+        kv = self.t["diagnostic_msgs/msg/KeyValue"]
+        status = self.t["diagnostic_msgs/msg/DiagnosticStatus"](
+            level=level,
+            name=name,
+            message=message,
+            hardware_id="mpcteleop",
+            values=[kv(key=k, value=v) for k, v in values.items()],
+        )
+        return self.t["diagnostic_msgs/msg/DiagnosticArray"](
+            header=self.header(ns, ""), status=[status]
+        )
+
+    def string(self, text: str) -> Msg:
+        return self.t["std_msgs/msg/String"](data=text)

@@ -1,0 +1,252 @@
+"""A run's trace as RosAria topics: the messages of :data:`~.topics.TOPICS`, in time order.
+
+Rates (ticks are ``params.sim.tick_s``): pose, ``/tf``, ``cmd_vel``, felt force and handle
+pose at :data:`~.topics.POSE_RATE_HZ`; the hand force every tick; sonar (one
+``PointCloud`` in ``base_link`` with one point per transducer in the robot file's order,
+NaN for no echo, and one ``Range`` per transducer) per sweep; path, obstacles and status
+per solve; ``/tf_static`` and ``/map_walls`` once at the first stamp.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+import numpy as np
+
+from ..avoidance.base import STATUS_NAMES, Status
+from ..avoidance.registry import make_assist
+from ..config import params_from_mapping
+from ..errors import FormatError
+from ..outputs import json_text
+from ..params import SystemParams
+from ..sim.trace import Trace
+from ..sonar import transducer_poses
+from .bag_writer import BagFormat, BagSink, open_bag
+from .frames import to_base
+from .messages import Messages, Msg
+from .obstacle_timeline import model_timeline
+from .topics import (
+    BASE_FRAME,
+    HANDLE_FRAME,
+    ODOM_FRAME,
+    POSE_RATE_HZ,
+    RANGE_TYPE,
+    TOPICS,
+    range_topic,
+    sonar_frame,
+)
+
+__all__ = [
+    "export_trace",
+    "obstacle_markers",
+    "status_diagnostics",
+    "trace_messages",
+    "wall_markers",
+]
+
+Item = tuple[int, str, Msg]  # (stamp [ns], topic, message)
+
+
+def _ns(t: np.ndarray) -> np.ndarray:
+    return np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+
+
+def trace_params(trace: Trace, source: object = "trace") -> SystemParams:
+    """The resolved parameters of the run (from its manifest)."""
+    try:
+        return params_from_mapping(trace.manifest["params"])
+    except KeyError:
+        raise FormatError(source, None, "the manifest has no 'params'; not a run folder") from None
+
+
+def pose_stride(dt_s: float) -> int:
+    """Ticks between two pose messages: :data:`POSE_RATE_HZ`, or every tick if slower."""
+    return max(1, round(1.0 / (POSE_RATE_HZ * dt_s)))
+
+
+_LEVEL = {Status.OK: 0, Status.INACTIVE: 0, Status.SOFT: 1, Status.LATE: 1, Status.FAILED: 1}
+
+
+def status_diagnostics(m: Messages, ns: int, status: int, solve_ms: float, active: int) -> Msg:
+    """``/mpc/status``: level OK, WARN (slack, late, failed: the fallback acted) or ERROR."""
+    return m.diagnostics(
+        ns,
+        "mpc",
+        _LEVEL.get(status, 2),
+        STATUS_NAMES.get(status, f"status {status}"),
+        {
+            "status": str(int(status)),
+            "solve_ms": f"{solve_ms:.6g}",
+            "active_constraints": str(int(active)),
+        },
+    )
+
+
+def obstacle_markers(m: Messages, ns: int, points: np.ndarray, segments: np.ndarray) -> Msg:
+    """``/mpc/obstacles``: DELETEALL (the stale model goes), then the current one in odom."""
+    mk = m.t["visualization_msgs/msg/Marker"]
+    markers = [m.marker(ns, ODOM_FRAME, "", 0, mk.CUBE, mk.DELETEALL)]
+    if len(points):
+        markers.append(
+            m.marker(
+                ns,
+                ODOM_FRAME,
+                "points",
+                0,
+                mk.SPHERE_LIST,
+                mk.ADD,
+                points,
+                0.05,
+                (1.0, 0.5, 0.0, 1.0),
+            )
+        )
+    if len(segments):
+        ends = np.asarray(segments, dtype=float).reshape(-1, 2)
+        markers.append(
+            m.marker(
+                ns,
+                ODOM_FRAME,
+                "segments",
+                0,
+                mk.LINE_LIST,
+                mk.ADD,
+                ends,
+                0.04,
+                (0.0, 0.8, 0.2, 1.0),
+            )
+        )
+    return m.marker_array(markers)
+
+
+def wall_markers(m: Messages, ns: int, walls: np.ndarray) -> Msg:
+    """``/map_walls``: the world's walls as one line list in odom."""
+    mk = m.t["visualization_msgs/msg/Marker"]
+    ends = np.asarray(walls, dtype=float).reshape(-1, 2)
+    return m.marker_array(
+        [
+            m.marker(
+                ns, ODOM_FRAME, "walls", 0, mk.LINE_LIST, mk.ADD, ends, 0.03, (0.2, 0.2, 0.2, 1.0)
+            )
+        ]
+    )
+
+
+def _ticks(trace: Trace, m: Messages, stride: int) -> Iterator[Item]:
+    ns = _ns(trace["t"])
+    x_s, xd_s, q, f_c, x_h = (
+        trace["x_s"],
+        trace["xd_s"],
+        trace["qd_s_des"],
+        trace["f_c"],
+        trace["x_h"],
+    )
+    for n in range(0, len(ns), stride):
+        s = int(ns[n])
+        yield s, "/RosAria/pose", m.odometry(s, x_s[n], xd_s[n])
+        yield s, "/tf", m.tf([m.transform(s, ODOM_FRAME, BASE_FRAME, x_s[n])])
+        yield s, "/RosAria/cmd_vel", m.twist(float(q[n, 0]), float(q[n, 1]))
+        yield s, "/haptic/felt_wrench", m.wrench(s, ODOM_FRAME, f_c[n])
+        yield s, "/haptic/handle_pose", m.pose_stamped(s, HANDLE_FRAME, x_h[n])
+
+
+def _hand(trace: Trace, m: Messages) -> Iterator[Item]:
+    for s, f in zip(_ns(trace["t"]).tolist(), trace["f_m"], strict=True):
+        yield s, "/haptic/operator_wrench", m.wrench(s, ODOM_FRAME, f)
+
+
+def _sonar(trace: Trace, m: Messages, params: SystemParams) -> Iterator[Item]:
+    dt = trace.dt_s
+    fov = math.radians(params.sonar.beam_width_deg)
+    max_m = params.sonar.max_range_m
+    for t, ranges, pts in zip(
+        trace["sonar_t"], trace["sonar_range"], trace["sonar_points"], strict=True
+    ):
+        s = int(_ns(np.array([t]))[0])
+        pose = trace["x_s"][round(t / dt)]
+        yield s, "/RosAria/sonar", m.point_cloud(s, BASE_FRAME, to_base(pose, pts))
+        for i, r in enumerate(ranges):
+            yield s, range_topic(i), m.range(s, sonar_frame(i), float(r), fov, 0.0, max_m)
+
+
+def _solves(trace: Trace, m: Messages, params: SystemParams) -> Iterator[Item]:
+    dt = trace.dt_s
+    sweep_ns = _ns(trace["sonar_t"])
+    poses = (
+        trace["x_s"][np.rint(trace["sonar_t"] / dt).astype(int)]
+        if len(sweep_ns)
+        else np.zeros((0, 3))
+    )
+    solve_ns = _ns(trace["mpc_t"])
+    kind = make_assist(str(trace.manifest.get("assist", "none")), params).obstacles
+    models = model_timeline(kind, params, sweep_ns, list(trace["sonar_points"]), poses, solve_ns)
+    rows = zip(
+        solve_ns.tolist(), trace["mpc_status"], trace["mpc_solve_ms"],
+        trace["mpc_active_constraints"], trace["mpc_predicted"], models, strict=True,
+    )  # fmt: skip
+    for s, status, solve_ms, active, predicted, (points, segments) in rows:
+        yield s, "/mpc/predicted_path", m.path(s, ODOM_FRAME, predicted)
+        yield s, "/mpc/obstacles", obstacle_markers(m, s, points, segments)
+        yield s, "/mpc/status", status_diagnostics(m, s, int(status), float(solve_ms), int(active))
+
+
+def _once(trace: Trace, m: Messages, params: SystemParams) -> Iterator[Item]:
+    s = int(_ns(trace["t"][:1])[0]) if len(trace["t"]) else 0
+    units = transducer_poses(params.sonar.units)
+    statics = [m.transform(s, BASE_FRAME, sonar_frame(i), u) for i, u in enumerate(units)]
+    yield s, "/tf_static", m.tf(statics)
+    yield s, "/map_walls", wall_markers(m, s, trace["walls"])
+
+
+def trace_messages(trace: Trace, m: Messages, params: SystemParams) -> Iterator[Item]:
+    """Every message of the exported bag, in stamp order (ties in topic-table order)."""
+    stride = pose_stride(trace.dt_s)
+    streams: list[Iterable[Item]] = [
+        _once(trace, m, params),
+        _ticks(trace, m, stride),
+        _hand(trace, m),
+        _sonar(trace, m, params),
+        _solves(trace, m, params),
+    ]
+    return heapq.merge(*streams, key=lambda item: item[0])
+
+
+def topic_types(params: SystemParams) -> dict[str, str]:
+    """Every topic of an exported bag and its type."""
+    types = dict(TOPICS)
+    for i in range(len(params.sonar.units)):
+        types[range_topic(i)] = RANGE_TYPE
+    return types
+
+
+def write_trace(sink: BagSink, trace: Trace, params: SystemParams) -> int:
+    """Write the trace's topics and manifest into an open bag; return the message count."""
+    types = topic_types(params)
+    for topic, typename in types.items():
+        sink.add_topic(topic, typename)
+    sink.set_manifest(json_text(trace.manifest, indent=None))
+    m = sink.messages
+    count = 0
+    for s, topic, msg in trace_messages(trace, m, params):
+        sink.write(topic, s, m.serialize(msg, types[topic]))
+        count += 1
+    return count
+
+
+def export_trace(
+    trace: Trace,
+    out: str | Path,
+    fmt: BagFormat = "rosbag2-mcap",
+    *,
+    force: bool = False,
+    option: str = "OUT",
+) -> int:
+    """Write ``trace`` as a bag at ``out`` (a folder for rosbag2, a file for ROS 1).
+
+    Returns the number of messages written.
+    """
+    params = trace_params(trace)
+    with open_bag(out, fmt, option=option, force=force) as sink:
+        return write_trace(sink, trace, params)
