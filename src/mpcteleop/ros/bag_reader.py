@@ -145,8 +145,8 @@ def _cloud_xy(msg: Any, typename: str, bag: Path, topic: str) -> FloatArray:
             )
         formats.append(order + code)
     offsets = [fields["x"].offset, fields["y"].offset]
-    layout = {"names": ["x", "y"], "formats": formats, "offsets": offsets}
-    dtype = np.dtype({**layout, "itemsize": int(msg.point_step)})
+    layout: dict[str, Any] = {"names": ["x", "y"], "formats": formats, "offsets": offsets}
+    dtype = np.dtype({**layout, "itemsize": int(msg.point_step)})  # type: ignore[call-overload]
     n = int(msg.width) * int(msg.height)
     data = np.asarray(msg.data, dtype=np.uint8)
     if n * int(msg.point_step) > data.size:

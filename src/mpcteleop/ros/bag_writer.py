@@ -14,10 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Literal
 
-from rosbags.rosbag1 import Writer as Ros1Writer
-from rosbags.rosbag2 import StoragePlugin
-from rosbags.rosbag2 import Writer as Ros2Writer
-from rosbags.rosbag2.metadata import (
+from rosbags.interfaces import (
     Qos,
     QosDurability,
     QosHistory,
@@ -25,6 +22,9 @@ from rosbags.rosbag2.metadata import (
     QosReliability,
     QosTime,
 )
+from rosbags.rosbag1 import Writer as Ros1Writer
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as Ros2Writer
 from rosbags.typesys.store import Typestore
 
 from ..errors import ConfigError

@@ -51,7 +51,8 @@ class Messages:
 
     def __init__(self, store: Typestore) -> None:
         self.store = store
-        self.t = store.types
+        # Message classes by type name; generated at run time, so typed loosely here.
+        self.t: dict[str, Any] = dict(store.types)
         self._ros1 = "seq" in self.t["std_msgs/msg/Header"].__dataclass_fields__
         self._marker_fields = set(self.t["visualization_msgs/msg/Marker"].__dataclass_fields__)
 
