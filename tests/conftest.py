@@ -32,3 +32,16 @@ def shared_data() -> Path:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="session")
+def corridor_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 3 s assisted run (mpc-lines, default preset) in the corridor, saved as a run folder:
+    the walls are in sonar range from the start, so segments, constraints and felt forces
+    are all non-trivial."""
+    from mpcteleop.config import preset
+    from mpcteleop.sim.session import RunSpec, simulate
+
+    spec = RunSpec(scenario="corridor", assist="mpc-lines", duration_s=3.0, seed=3)
+    trace = simulate(spec, preset("default"))
+    return trace.save(tmp_path_factory.mktemp("corridor") / "run")

@@ -121,7 +121,8 @@ def run(
     stop_when : asked every ``_STOP_CHECK_TICKS`` with the robot pose (3,); True ends the
         run there (for example at the goal), and the trace holds the ticks run so far
     observer : shown the run every ``_OBSERVE_TICKS`` after the tick is recorded (a live
-        view), as a dict: ``t`` [s], ``x_s``, ``f_m``, ``f_c``, ``c_d`` (3,), the latest
+        view), as a dict of the tick's recorded ``t`` [s], ``x_s``, ``f_m``, ``f_c``, ``c_d``
+        (3,) and the latest
         ``sweep`` (U, 2) world points or None, the latest ``predicted`` (k, 3) plan or None,
         and the obstacle model's ``points`` (P, 2) and ``segments`` (S, 4); read-only
     """
@@ -265,7 +266,7 @@ def run(
         if observer is not None and n % _OBSERVE_TICKS == 0:
             observer(
                 {
-                    "t": t, "x_s": r_state.pose, "f_m": f_m, "f_c": f_c, "c_d": c_d,
+                    "t": t, "x_s": x_s, "f_m": f_m, "f_c": f_c, "c_d": c_d,
                     "sweep": sonar_points[-1] if sonar_points else None,
                     "predicted": mpc_rows[-1][4] if mpc_rows else None,
                     "points": mapper.points() if mapper is not None else np.zeros((0, 2)),
