@@ -17,13 +17,13 @@ import yaml
 
 pytest.importorskip("rosbags")
 
-from rosbags.highlevel import AnyReader  # noqa: E402
+from rosbags.highlevel import AnyReader
 
-from mpcteleop.cli import main  # noqa: E402
-from mpcteleop.config import params_from_mapping  # noqa: E402
-from mpcteleop.ros.frames import to_world, yaw_of  # noqa: E402
-from mpcteleop.ros.trace_export import export_trace, pose_stride  # noqa: E402
-from mpcteleop.sim.trace import Trace  # noqa: E402
+from mpcteleop.cli import main
+from mpcteleop.config import params_from_mapping
+from mpcteleop.ros.frames import to_world, yaw_of
+from mpcteleop.ros.trace_export import export_trace, pose_stride
+from mpcteleop.sim.trace import Trace
 
 
 def _read(bag: Path) -> dict[str, list[tuple[int, Any]]]:
@@ -94,8 +94,10 @@ def test_poses_forces_and_commands_equal_the_trace(trace: Trace, exported) -> No
     assert stamps == [ns for ns, _ in odo]  # bag time = header stamp = trace time
     idx = _ticks(trace, stamps)
     np.testing.assert_allclose(np.asarray(stamps) * 1e-9, trace["t"][idx], atol=1e-12)
-    pose = np.array([(m.pose.pose.position.x, m.pose.pose.position.y,
-                      yaw_of(m.pose.pose.orientation.z, m.pose.pose.orientation.w)) for _, m in odo])  # fmt: skip
+    pose = np.array(
+        [(p.position.x, p.position.y, yaw_of(p.orientation.z, p.orientation.w))
+         for p in (m.pose.pose for _, m in odo)]
+    )  # fmt: skip
     want = trace["x_s"][idx]
     np.testing.assert_allclose(pose[:, :2], want[:, :2], atol=1e-12)
     np.testing.assert_allclose(np.angle(np.exp(1j * (pose[:, 2] - want[:, 2]))), 0.0, atol=1e-12)
@@ -176,7 +178,7 @@ def test_solves_walls_and_manifest(trace: Trace, exported) -> None:
     for _, arr in msgs["/mpc/obstacles"]:
         assert arr.markers[0].action == 3  # DELETEALL
     last = msgs["/mpc/obstacles"][-1][1].markers
-    seg = [mk for mk in last if mk.ns == "segments"][0]
+    seg = next(mk for mk in last if mk.ns == "segments")
     ends = np.array([(p.x, p.y) for p in seg.points]).reshape(-1, 4)
     assert len(trace["segments"]) > 0
     np.testing.assert_allclose(ends, trace["segments"], atol=1e-6)
@@ -194,10 +196,9 @@ def test_solves_walls_and_manifest(trace: Trace, exported) -> None:
         t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
         for t in meta["topics_with_message_count"]
     }
-    assert (
-        "durability: 1" in str(qos["/tf_static"])
-        or "transient_local" in str(qos["/tf_static"]).lower()
-    )
+    for topic in ("/tf_static", "/map_walls"):  # latched: late subscribers get them
+        assert qos[topic][0]["durability"] == "transient_local", topic
+    assert qos["/tf"] == []
 
 
 def test_mcap_reader_agrees(trace: Trace, tmp_path: Path) -> None:

@@ -77,7 +77,11 @@ def open_reader(path: str | Path) -> AnyReader:
     try:
         reader.open()
     except Exception as exc:  # rosbags raises several kinds for files it cannot parse
-        raise BagError(f"{p}: cannot be read as a bag: {exc}") from None
+        files = [p] if p.is_file() else sorted(f for f in p.iterdir() if f.suffix != ".yaml")
+        ends = ", ".join(f"{f.name} ends at byte {f.stat().st_size}" for f in files)
+        raise BagError(
+            f"{p}: cannot be read as a bag ({ends}; truncated or not a bag?): {exc}"
+        ) from None
     return reader
 
 

@@ -1,0 +1,228 @@
+"""Replay of robot bags through the mapper and the assistance, open loop.
+
+An exported closed-loop run replays to the same segments and felt force when fed the same
+hand forces; a bag written outside the project (rosbags' own writer, RosAria names,
+PointCloud2 sonar, no force topic) replays; bad bags exit 2 naming the topic or offset.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from mpcteleop.avoidance.registry import make_assist
+from mpcteleop.cli import main
+from mpcteleop.config import params_from_mapping, preset
+from mpcteleop.ros.replay import ReplayOptions, replay_bag
+from mpcteleop.ros.trace_export import export_trace
+from mpcteleop.sim.trace import Trace
+
+WALL_X = 2.2  # the wall of the third-party bag [m]
+
+
+@pytest.mark.parametrize("fmt", ["rosbag2-mcap", "ros1"])
+def test_exported_run_replays_to_the_closed_loop(
+    corridor_run: Path, tmp_path: Path, fmt: str
+) -> None:
+    trace = Trace.load(corridor_run)
+    params = params_from_mapping(trace.manifest["params"])
+    bag = tmp_path / ("run.bag" if fmt == "ros1" else "run")
+    export_trace(trace, bag, fmt)
+    out = tmp_path / "replay"
+    out.mkdir()
+    options = ReplayOptions(force_topic="/haptic/operator_wrench")
+    summary = replay_bag(
+        bag, out, params, make_assist("mpc-lines", params), options, preset="default"
+    )
+    assert summary["solves"] == len(trace["mpc_t"])
+
+    segments = json.loads((out / "segments.json").read_text())
+    final = np.asarray(segments["final"], dtype=float).reshape(-1, 4)
+    assert len(trace["segments"]) >= 4
+    # Echoes cross the bag as float32 (Point32): segments agree to that precision.
+    np.testing.assert_allclose(final, trace["segments"], atol=1e-6)
+
+    felt = np.loadtxt(out / "felt.csv", delimiter=",", skiprows=1)
+    ticks = np.rint(felt[:, 0] / trace.dt_s).astype(int)
+    f_c = trace["f_c"][ticks]
+    free = ~trace["clutch"][ticks]  # the loop feels nothing while indexing
+    assert np.abs(f_c).max() > 0.05
+    # Within solver tolerance: the SQP stops at pred_tol / step_tol, so two solves of
+    # problems equal to float32 rounding agree to ~1e-3 of the force, not to the bit.
+    np.testing.assert_allclose(felt[free, 4:7], f_c[free], atol=2e-3 * np.abs(f_c).max())
+    c_d = trace["c_d"][ticks]
+    np.testing.assert_allclose(felt[:, 1:4], c_d, atol=2e-3 * np.abs(c_d).max())
+    stats = json.loads((out / "solves.json").read_text())
+    assert sum(stats["status_counts"].values()) == len(trace["mpc_t"])
+    assert (out / "replay.png").stat().st_size > 0
+
+
+def _ros2() -> object:
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
+def _third_party_bag(
+    path: Path, *, swap_pose_at: int | None = None, pose_type: str = "nav_msgs/msg/Odometry"
+) -> Path:
+    """A P3-DX driving at 0.3 m/s for 6 s toward a wall at x = 2.2 m, as a user's robot
+    would record it: RosAria names, 16 sonars as a PointCloud2 in base_link (the 8 rear
+    ones, and front ones without an echo, at ARIA's 5 m maximum), cmd_vel, no force."""
+    ts = _ros2()
+    T = ts.types  # type: ignore[attr-defined]
+    units = preset("default").sonar.units
+    rear = [(-x, y, 180.0 - h) for x, y, h in units]
+    v, dt_pose, dt_sonar, duration = 0.3, 0.01, 0.2, 6.0
+
+    def header(ns: int, frame: str):
+        return T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+            frame_id=frame,
+        )
+
+    fields = [
+        T["sensor_msgs/msg/PointField"](name=n, offset=4 * i, datatype=7, count=1)
+        for i, n in enumerate("xyz")
+    ]
+    with Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3) as w:
+        c_pose = w.add_connection("/RosAria/pose", pose_type, typestore=ts)
+        c_sonar = w.add_connection("/RosAria/sonar", "sensor_msgs/msg/PointCloud2", typestore=ts)
+        c_cmd = w.add_connection("/RosAria/cmd_vel", "geometry_msgs/msg/Twist", typestore=ts)
+        stamps = [round(k * dt_pose * 1e9) for k in range(int(duration / dt_pose) + 1)]
+        if swap_pose_at is not None:
+            stamps[swap_pose_at], stamps[swap_pose_at + 1] = (
+                stamps[swap_pose_at + 1],
+                stamps[swap_pose_at],
+            )
+        vec = T["geometry_msgs/msg/Vector3"]
+        for k, ns in enumerate(stamps):
+            bag_ns = round(k * dt_pose * 1e9)  # received in order; the header may say otherwise
+            x = v * k * dt_pose
+            twist = T["geometry_msgs/msg/Twist"](
+                linear=vec(x=v, y=0.0, z=0.0), angular=vec(x=0.0, y=0.0, z=0.0)
+            )
+            if pose_type == "geometry_msgs/msg/Twist":
+                w.write(c_pose, bag_ns, ts.serialize_cdr(twist, pose_type))
+            else:
+                pose = T["geometry_msgs/msg/Pose"](
+                    position=T["geometry_msgs/msg/Point"](x=x, y=0.0, z=0.0),
+                    orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+                )
+                cov = np.zeros(36)
+                odo = T["nav_msgs/msg/Odometry"](
+                    header=header(ns, "odom"), child_frame_id="base_link",
+                    pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=cov),
+                    twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=cov),
+                )  # fmt: skip
+                w.write(c_pose, bag_ns, ts.serialize_cdr(odo, pose_type))
+            w.write(c_cmd, bag_ns, ts.serialize_cdr(twist, "geometry_msgs/msg/Twist"))
+        for k in range(int(duration / dt_sonar) + 1):
+            ns = round(k * dt_sonar * 1e9)
+            x = v * k * dt_sonar
+            pts = []
+            for ux, uy, h in [*units, *rear]:
+                a = np.radians(h)
+                r = (WALL_X - x - ux) / np.cos(a) if np.cos(a) > 0.3 else np.inf
+                r = r if r <= 1.7 else 5.0  # ARIA reports its maximum range for no echo
+                pts.append((ux + r * np.cos(a), uy + r * np.sin(a), 0.0))
+            data = np.asarray(pts, dtype="<f4").tobytes()
+            cloud = T["sensor_msgs/msg/PointCloud2"](
+                header=header(ns, "base_link"), height=1, width=len(pts), fields=fields,
+                is_bigendian=False, point_step=12, row_step=12 * len(pts),
+                data=np.frombuffer(data, dtype=np.uint8), is_dense=True,
+            )  # fmt: skip
+            w.write(c_sonar, ns, ts.serialize_cdr(cloud, "sensor_msgs/msg/PointCloud2"))
+    return path
+
+
+@pytest.fixture(scope="module")
+def third_party(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _third_party_bag(tmp_path_factory.mktemp("robot") / "p3dx")
+
+
+def test_third_party_bag_replays_through_the_mpc(third_party: Path, tmp_path: Path) -> None:
+    out = tmp_path / "replay"
+    run = subprocess.run(
+        [sys.executable, "-m", "mpcteleop.cli", "replay", str(third_party),
+         "--assist", "mpc-lines", "--out", str(out)],
+        capture_output=True, text=True, timeout=300, env=os.environ.copy(),
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert "derived from /RosAria/cmd_vel" in run.stdout  # and it says so
+    summary = json.loads((out / "replay.json").read_text())
+    assert "inverse of the teleoperation map" in summary["force_source"]
+    final = np.asarray(json.loads((out / "segments.json").read_text())["final"]).reshape(-1, 4)
+    # The wall is found where it is: a segment along x = 2.2 m.
+    on_wall = np.all(np.abs(final[:, [0, 2]] - WALL_X) < 0.05, axis=1)
+    assert on_wall.any(), final
+    assert np.abs(final[on_wall][:, [1, 3]]).max() > 0.2  # longer than a point
+    felt = np.loadtxt(out / "felt.csv", delimiter=",", skiprows=1)
+    # Near the wall (the last second, 0.4-0.7 m from it), the operator would feel it push back.
+    late = felt[:, 0] > 5.0
+    assert felt[late, 4].min() < -0.05
+    # Far from it, only the small free-space term along the operator's push (E14).
+    early = felt[felt[:, 0] < 0.5]
+    assert np.abs(early[:, 4:7]).max() < 0.05 and early[:, 4].min() >= 0.0
+    # The output bag holds the recording and the replay's topics, readable by rosbags.
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out / "bag"]) as reader:
+        topics = set(reader.topics)
+    assert {
+        "/RosAria/pose",
+        "/RosAria/sonar",
+        "/mpc/status",
+        "/mpc/obstacles",
+        "/haptic/felt_wrench",
+    } <= topics
+
+
+@pytest.mark.parametrize(
+    ("args", "expect"),
+    [
+        (["--sonar-topic", "/RosAria/nope"], "topic /RosAria/nope not found"),
+        (
+            ["--pose-topic", "/RosAria/cmd_vel"],
+            "topic /RosAria/cmd_vel has type geometry_msgs/msg/Twist",
+        ),
+        (["--force-topic", "/RosAria/pose"], "topic /RosAria/pose has type nav_msgs/msg/Odometry"),
+    ],
+)
+def test_bad_topics_exit_2_naming_them(
+    third_party: Path, tmp_path: Path, capsys, args, expect
+) -> None:
+    assert main(["replay", str(third_party), "--out", str(tmp_path / "o"), *args]) == 2
+    assert expect in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_stamps_that_go_back_exit_2(tmp_path: Path, capsys) -> None:
+    bag = _third_party_bag(tmp_path / "bad", swap_pose_at=40)
+    assert main(["replay", str(bag), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "/RosAria/pose: stamps go back at message 41" in err
+
+
+def test_truncated_bag_exits_2_naming_the_offset(
+    corridor_run: Path, tmp_path: Path, capsys
+) -> None:
+    bag = tmp_path / "run"
+    export_trace(Trace.load(corridor_run), bag)
+    storage = next(bag.glob("*.mcap"))
+    size = storage.stat().st_size
+    os.truncate(storage, size // 2)
+    assert main(["replay", str(bag), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert f"ends at byte {size // 2}" in err and "truncated" in err
+    assert main(["replay", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 2
+    assert "no such bag" in capsys.readouterr().err
