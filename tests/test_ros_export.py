@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -258,14 +256,3 @@ def test_export_cli_is_atomic_and_names_bad_input(
     assert main(["export", str(tmp_path / "nothing"), str(tmp_path / "b2")]) == 2
     err = capsys.readouterr().err
     assert "trace.npz" in err and not (tmp_path / "b2").exists()
-
-
-def test_simulate_writes_the_bag_beside_the_run(tmp_path: Path) -> None:
-    run = subprocess.run(
-        [sys.executable, "-m", "mpcteleop.cli", "simulate", "--scenario", "wall", "--duration",
-         "0.5", "--out", str(tmp_path / "run"), "--bag", str(tmp_path / "bag"), "--quiet"],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    assert run.returncode == 0, run.stderr
-    msgs = _read(tmp_path / "bag")
-    assert len(msgs["/haptic/operator_wrench"]) == 500

@@ -61,7 +61,7 @@ async def _probe(view: LiveView) -> tuple[dict[str, dict[str, Any]], dict[str, A
     uri = f"ws://127.0.0.1:{view.port}"
     # The Foxglove WebSocket protocol's subprotocol: 'foxglove.websocket.v1', renamed
     # 'foxglove.sdk.v1' by recent foxglove-sdk releases (which refuse the old name).
-    async with websockets.connect(uri, subprotocols=_SUBPROTOCOLS) as ws:
+    async with websockets.connect(uri, subprotocols=_SUBPROTOCOLS, close_timeout=0.5) as ws:
         assert ws.subprotocol in _SUBPROTOCOLS
         channels: dict[int, dict[str, Any]] = {}
         while len(channels) < 9:
@@ -147,11 +147,18 @@ def test_loop_shows_the_observer_the_recorded_ticks() -> None:
     np.testing.assert_array_equal(frames[-1]["sweep"], trace["sonar_points"][-1])
 
 
-def test_simulate_serves_foxglove(tmp_path: Path) -> None:
+def test_simulate_serves_foxglove_and_writes_the_bag(tmp_path: Path) -> None:
+    """One subprocess for both ``simulate`` options (each start costs seconds)."""
+    from rosbags.highlevel import AnyReader
+
     run = subprocess.run(
         [sys.executable, "-m", "mpcteleop.cli", "simulate", "--scenario", "wall", "--duration",
-         "0.3", "--out", str(tmp_path / "run"), "--foxglove", "127.0.0.1:0", "--quiet"],
+         "0.5", "--out", str(tmp_path / "run"), "--foxglove", "127.0.0.1:0",
+         "--bag", str(tmp_path / "bag"), "--quiet"],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert run.returncode == 0, run.stderr
     assert "serving the run to Foxglove at ws://127.0.0.1:" in run.stderr
+    with AnyReader([tmp_path / "bag"]) as reader:
+        assert reader.topics["/haptic/operator_wrench"].msgcount == 500
+        assert reader.topics["/RosAria/pose"].msgcount == 50
