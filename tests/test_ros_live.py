@@ -1,6 +1,7 @@
 """The live Foxglove server, probed with a client speaking the Foxglove WebSocket protocol
-(``foxglove.websocket.v1``, now ``foxglove.sdk.v1``): it advertises the channels, sends decodable messages, and
-listens on loopback by default; the loop shows a live view the run as recorded."""
+(``foxglove.websocket.v1``, now ``foxglove.sdk.v1``): it advertises the channels, sends
+decodable messages, and listens on loopback by default; the loop shows a live view the run
+as recorded."""
 
 from __future__ import annotations
 
