@@ -55,12 +55,20 @@ class Messages:
         self.t: dict[str, Any] = dict(store.types)
         self._ros1 = "seq" in self.t["std_msgs/msg/Header"].__dataclass_fields__
         self._marker_fields = set(self.t["visualization_msgs/msg/Marker"].__dataclass_fields__)
+        # The classes of the per-tick messages, looked up once: building a message is then
+        # a few constructor calls (the export's budget is ~20 us a message).
+        self._time = self.t["builtin_interfaces/msg/Time"]
+        self._header = self.t["std_msgs/msg/Header"]
+        self._vector = self.t["geometry_msgs/msg/Vector3"]
+        self._wrench = self.t["geometry_msgs/msg/Wrench"]
+        self._wrench_stamped = self.t["geometry_msgs/msg/WrenchStamped"]
+        self._no_covariance = np.zeros(36)  # shared: messages are only read once built
 
-    def serialize(self, msg: Msg, typename: str) -> bytes:
+    def serialize(self, msg: Msg, typename: str) -> memoryview:
         """The message in the bag's wire format (ROS 1 or CDR)."""
         if self._ros1:
-            return bytes(self.store.serialize_ros1(msg, typename))
-        return bytes(self.store.serialize_cdr(msg, typename))
+            return self.store.serialize_ros1(msg, typename)
+        return self.store.serialize_cdr(msg, typename)
 
     # -- basic pieces ------------------------------------------------------------------
     def time(self, ns: int) -> Msg:
@@ -96,12 +104,12 @@ class Messages:
         return self.t["std_msgs/msg/ColorRGBA"](r=r, g=g, b=b, a=a)
 
     # -- the topics --------------------------------------------------------------------
-    def odometry(self, ns: int, pose: FloatArray, xd_world: FloatArray) -> Msg:
+    def odometry(self, ns: int, pose: Sequence[float], xd_world: Sequence[float]) -> Msg:
         """nav_msgs/Odometry: pose in ``odom``, twist in ``base_link`` (REP 105)."""
         x, y, th = (float(v) for v in pose)
         c, s = math.cos(th), math.sin(th)
         vx, vy, w = (float(v) for v in xd_world)
-        cov = np.zeros(36)
+        cov = self._no_covariance
         twist = self.t["geometry_msgs/msg/Twist"](
             linear=self.vector(c * vx + s * vy, -s * vx + c * vy), angular=self.vector(0.0, 0.0, w)
         )
@@ -120,14 +128,17 @@ class Messages:
             linear=self.vector(v, 0.0), angular=self.vector(0.0, 0.0, w)
         )
 
-    def wrench(self, ns: int, frame: str, f: FloatArray) -> Msg:
-        """geometry_msgs/WrenchStamped of a task-space force (f_x [N], f_y [N], tau_z [N m])."""
-        body = self.t["geometry_msgs/msg/Wrench"](
-            force=self.vector(float(f[0]), float(f[1])), torque=self.vector(0.0, 0.0, float(f[2]))
+    def wrench(self, ns: int, frame: str, f: Sequence[float]) -> Msg:
+        """geometry_msgs/WrenchStamped of a task-space force (f_x [N], f_y [N], tau_z [N m])
+        (plain floats are fastest: pass ``array.tolist()`` rows)."""
+        fx, fy, tz = f
+        v = self._vector
+        body = self._wrench(
+            force=v(x=float(fx), y=float(fy), z=0.0), torque=v(x=0.0, y=0.0, z=float(tz))
         )
-        return self.t["geometry_msgs/msg/WrenchStamped"](header=self.header(ns, frame), wrench=body)
+        return self._wrench_stamped(header=self.header(ns, frame), wrench=body)
 
-    def pose_stamped(self, ns: int, frame: str, pose: FloatArray) -> Msg:
+    def pose_stamped(self, ns: int, frame: str, pose: Sequence[float]) -> Msg:
         return self.t["geometry_msgs/msg/PoseStamped"](
             header=self.header(ns, frame), pose=self.pose(*(float(v) for v in pose[:3]))
         )
@@ -169,7 +180,8 @@ class Messages:
 
     def path(self, ns: int, frame: str, poses: FloatArray) -> Msg:
         """nav_msgs/Path of (k, 3) poses, one stamped pose per row (rows with NaN dropped)."""
-        rows = [p for p in np.asarray(poses, dtype=float).reshape(-1, 3) if np.all(np.isfinite(p))]
+        arr = np.asarray(poses, dtype=float).reshape(-1, 3)
+        rows = arr[np.all(np.isfinite(arr), axis=1)].tolist()
         return self.t["nav_msgs/msg/Path"](
             header=self.header(ns, frame), poses=[self.pose_stamped(ns, frame, p) for p in rows]
         )
@@ -182,13 +194,14 @@ class Messages:
         marker_id: int,
         kind: int,
         action: int,
-        points: FloatArray | None = None,
+        points: FloatArray | list[Msg] | None = None,
         scale: float = 0.05,
         color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
     ) -> Msg:
-        """visualization_msgs/Marker; ``points`` (P, 2) in ``frame`` for lists and strips."""
+        """visualization_msgs/Marker; ``points`` (P, 2) in ``frame`` for lists and strips
+        (or already built by :meth:`points`)."""
         cls = self.t["visualization_msgs/msg/Marker"]
-        pts = [] if points is None else [self.point(float(x), float(y)) for x, y in points]
+        pts = [] if points is None else points if isinstance(points, list) else self.points(points)
         fields: dict[str, Any] = {
             "header": self.header(ns, frame),
             "ns": namespace,
@@ -216,6 +229,13 @@ class Messages:
                 filename="", data=np.zeros(0, dtype=np.uint8)
             )
         return cls(**fields)
+
+    def points(self, xy: FloatArray) -> list[Msg]:
+        """(P, 2) [m] as geometry_msgs/Point (z = 0), for markers."""
+        point = self.t["geometry_msgs/msg/Point"]
+        return [
+            point(x=x, y=y, z=0.0) for x, y in np.asarray(xy, dtype=float).reshape(-1, 2).tolist()
+        ]
 
     def marker_array(self, markers: list[Msg]) -> Msg:
         return self.t["visualization_msgs/msg/MarkerArray"](markers=markers)

@@ -28,7 +28,8 @@ def model_timeline(
     sweep_poses: FloatArray,
     query_ns: np.ndarray,
 ) -> Iterator[tuple[FloatArray, FloatArray]]:
-    """Yield ``(points (P, 2), segments (S, 4))`` [m, world] at each of ``query_ns``.
+    """Yield ``(points (P, 2), segments (S, 4))`` [m, world] at each of ``query_ns``; the
+    same array objects while no sweep arrives.
 
     Parameters
     ----------
@@ -41,14 +42,17 @@ def model_timeline(
     mapper = make_obstacle_model(kind, params)
     if mapper is not None:
         mapper.warmup()
-    no_points, no_segments = np.zeros((0, 2)), np.zeros((0, 4))
+    model: tuple[FloatArray, FloatArray] = (np.zeros((0, 2)), np.zeros((0, 4)))
     j = 0
     for q in query_ns:
+        pushed = False
         while j < len(sweep_ns) and sweep_ns[j] <= q:
             if mapper is not None:
                 mapper.push(sweeps_world[j], sweep_poses[j])
+                pushed = True
             j += 1
-        if mapper is None:
-            yield no_points, no_segments
-        else:
-            yield mapper.points(), mapper.segments()
+        if pushed and mapper is not None:
+            # Only a sweep changes the model: between sweeps the same arrays are yielded
+            # again (solves outpace sweeps ten to one), which consumers may cache on.
+            model = (mapper.points(), mapper.segments())
+        yield model

@@ -30,7 +30,7 @@ from .bag_writer import BagFormat, BagSink, open_bag
 from .open_loop import OpenLoopResult, run_open_loop
 from .replay_figure import plot_replay
 from .topics import ODOM_FRAME, TOPICS
-from .trace_export import obstacle_markers, status_diagnostics
+from .trace_export import ObstacleMarkers, status_diagnostics
 
 __all__ = ["ReplayOptions", "replay_bag"]
 
@@ -88,10 +88,11 @@ def _write_bag(sink: BagSink, bag: Path, res: OpenLoopResult) -> int:
     finally:
         reader.close()
     m = sink.messages
+    obstacle_markers = ObstacleMarkers(m)
     for k, s in enumerate(res.solve_ns.tolist()):
         msgs = (
             ("/mpc/predicted_path", m.path(s, ODOM_FRAME, res.predicted[k])),
-            ("/mpc/obstacles", obstacle_markers(m, s, res.points[k], res.segments_at_solve[k])),
+            ("/mpc/obstacles", obstacle_markers(s, res.points[k], res.segments_at_solve[k])),
             (
                 "/mpc/status",
                 status_diagnostics(

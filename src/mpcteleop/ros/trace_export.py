@@ -40,8 +40,8 @@ from .topics import (
 )
 
 __all__ = [
+    "ObstacleMarkers",
     "export_trace",
-    "obstacle_markers",
     "status_diagnostics",
     "trace_messages",
     "wall_markers",
@@ -85,40 +85,42 @@ def status_diagnostics(m: Messages, ns: int, status: int, solve_ms: float, activ
     )
 
 
-def obstacle_markers(m: Messages, ns: int, points: np.ndarray, segments: np.ndarray) -> Msg:
-    """``/mpc/obstacles``: DELETEALL (the stale model goes), then the current one in odom."""
-    mk = m.t["visualization_msgs/msg/Marker"]
-    markers = [m.marker(ns, ODOM_FRAME, "", 0, mk.CUBE, mk.DELETEALL)]
-    if len(points):
-        markers.append(
-            m.marker(
-                ns,
-                ODOM_FRAME,
-                "points",
-                0,
-                mk.SPHERE_LIST,
-                mk.ADD,
-                points,
-                0.05,
-                (1.0, 0.5, 0.0, 1.0),
+class ObstacleMarkers:
+    """``/mpc/obstacles``: DELETEALL (the stale model goes), then the current one in odom.
+
+    The model changes only when a sweep arrives, a tenth of the solves: its points are
+    converted once and reused until the arrays handed in change.
+    """
+
+    def __init__(self, m: Messages) -> None:
+        self.m = m
+        self._model: tuple[np.ndarray, np.ndarray] | None = None
+        self._pts: list[Msg] = []
+        self._ends: list[Msg] = []
+
+    def __call__(self, ns: int, points: np.ndarray, segments: np.ndarray) -> Msg:
+        m = self.m
+        if self._model is None or self._model[0] is not points or self._model[1] is not segments:
+            self._model = (points, segments)  # held, so that identity means the same model
+            self._pts = m.points(points)
+            self._ends = m.points(np.asarray(segments, dtype=float).reshape(-1, 2))
+        mk = m.t["visualization_msgs/msg/Marker"]
+        markers = [m.marker(ns, ODOM_FRAME, "", 0, mk.CUBE, mk.DELETEALL)]
+        if self._pts:
+            orange = (1.0, 0.5, 0.0, 1.0)
+            markers.append(
+                m.marker(
+                    ns, ODOM_FRAME, "points", 0, mk.SPHERE_LIST, mk.ADD, self._pts, 0.05, orange
+                )
             )
-        )
-    if len(segments):
-        ends = np.asarray(segments, dtype=float).reshape(-1, 2)
-        markers.append(
-            m.marker(
-                ns,
-                ODOM_FRAME,
-                "segments",
-                0,
-                mk.LINE_LIST,
-                mk.ADD,
-                ends,
-                0.04,
-                (0.0, 0.8, 0.2, 1.0),
+        if self._ends:
+            green = (0.0, 0.8, 0.2, 1.0)
+            markers.append(
+                m.marker(
+                    ns, ODOM_FRAME, "segments", 0, mk.LINE_LIST, mk.ADD, self._ends, 0.04, green
+                )
             )
-        )
-    return m.marker_array(markers)
+        return m.marker_array(markers)
 
 
 def wall_markers(m: Messages, ns: int, walls: np.ndarray) -> Msg:
@@ -153,7 +155,7 @@ def _ticks(trace: Trace, m: Messages, stride: int) -> Iterator[Item]:
 
 
 def _hand(trace: Trace, m: Messages) -> Iterator[Item]:
-    for s, f in zip(_ns(trace["t"]).tolist(), trace["f_m"], strict=True):
+    for s, f in zip(_ns(trace["t"]).tolist(), trace["f_m"].tolist(), strict=True):
         yield s, "/haptic/operator_wrench", m.wrench(s, ODOM_FRAME, f)
 
 
@@ -186,9 +188,10 @@ def _solves(trace: Trace, m: Messages, params: SystemParams) -> Iterator[Item]:
         solve_ns.tolist(), trace["mpc_status"], trace["mpc_solve_ms"],
         trace["mpc_active_constraints"], trace["mpc_predicted"], models, strict=True,
     )  # fmt: skip
+    markers = ObstacleMarkers(m)
     for s, status, solve_ms, active, predicted, (points, segments) in rows:
         yield s, "/mpc/predicted_path", m.path(s, ODOM_FRAME, predicted)
-        yield s, "/mpc/obstacles", obstacle_markers(m, s, points, segments)
+        yield s, "/mpc/obstacles", markers(s, points, segments)
         yield s, "/mpc/status", status_diagnostics(m, s, int(status), float(solve_ms), int(active))
 
 
