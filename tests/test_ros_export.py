@@ -80,8 +80,10 @@ def test_topics_types_and_counts_follow_the_rates(trace: Trace, exported) -> Non
     assert len(msgs["/RosAria/sonar"]) == m
     for i in range(8):
         assert len(msgs[f"/RosAria/sonar_range/{i}"]) == m
-    for topic in ("/mpc/predicted_path", "/mpc/obstacles", "/mpc/status"):
+    for topic in ("/mpc/predicted_path", "/mpc/status"):
         assert len(msgs[topic]) == s, topic
+    # The obstacle model is sent when it changes: at the first solve after each sweep.
+    assert len(msgs["/mpc/obstacles"]) == m
     assert len(msgs["/tf_static"]) == 1 and len(msgs["/map_walls"]) == 1
 
 

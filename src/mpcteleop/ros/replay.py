@@ -3,14 +3,16 @@ what the operator would have felt written beside it.
 
 The output folder holds ``replay.json`` (what was replayed and how: bag, topics, where the
 hand force came from, the parameters), ``felt.csv`` (per pose: the held corrective command
-c_d and the felt force f_c), ``segments.json`` (the final segment stack, and the stack at
-each solve), ``solves.json`` (status counts and solve-time statistics), ``replay.png``, and
-a bag (``bag/``, rosbag2 MCAP; ``replay.bag`` for a ROS 1 input) holding every message of
-the input plus ``/mpc/*`` and ``/haptic/felt_wrench``, to open next to the original.
+c_d and the felt force f_c), ``segments.json`` (the final segment stack, and the stack each
+time a sweep changed it), ``solves.json`` (status counts and solve-time statistics),
+``replay.png``, and a bag (``bag/``, rosbag2 MCAP; ``replay.bag`` for a ROS 1 input)
+holding every message of the input plus ``/mpc/*`` and ``/haptic/felt_wrench``, to open
+next to the original.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections import Counter
 from collections.abc import Callable
@@ -71,6 +73,24 @@ def _write_felt(path: Path, res: OpenLoopResult) -> None:
     np.savetxt(path, rows, delimiter=",", header=header, comments="", fmt="%.9g")
 
 
+def _write_segments(path: Path, res: OpenLoopResult) -> None:
+    """The final stack, and the stack each time it changed (a new sweep), in odom [m]."""
+    changes, last = [], None
+    for s, seg in zip(res.solve_ns.tolist(), res.segments_at_solve, strict=True):
+        if seg is not last:
+            changes.append({"t_s": s * 1e-9, "segments": np.asarray(seg).tolist()})
+            last = seg
+    doc = {
+        "frame": ODOM_FRAME,
+        "columns": ["x1_m", "y1_m", "x2_m", "y2_m"],
+        "final": np.asarray(res.segments).tolist(),
+        "changes": changes,
+    }
+    # Plain lists and json.dumps: segments are finite, and the walk of json_safe is slow on
+    # the tens of thousands of stacks of a long bag.
+    path.write_text(json.dumps(doc, allow_nan=False) + "\n", encoding="utf-8")
+
+
 def _write_bag(sink: BagSink, bag: Path, res: OpenLoopResult) -> int:
     """Copy every message of ``bag`` as recorded, then add the replay's topics."""
     reader = open_reader(bag)
@@ -90,16 +110,16 @@ def _write_bag(sink: BagSink, bag: Path, res: OpenLoopResult) -> int:
     m = sink.messages
     obstacle_markers = ObstacleMarkers(m)
     for k, s in enumerate(res.solve_ns.tolist()):
-        msgs = (
-            ("/mpc/predicted_path", m.path(s, ODOM_FRAME, res.predicted[k])),
-            ("/mpc/obstacles", obstacle_markers(s, res.points[k], res.segments_at_solve[k])),
-            (
-                "/mpc/status",
-                status_diagnostics(
-                    m, s, int(res.status[k]), float(res.solve_ms[k]), int(res.active_constraints[k])
-                ),
-            ),
+        status = status_diagnostics(
+            m, s, int(res.status[k]), float(res.solve_ms[k]), int(res.active_constraints[k])
         )
+        model = obstacle_markers.update(s, res.points[k], res.segments_at_solve[k])
+        msgs = [
+            ("/mpc/predicted_path", m.path(s, ODOM_FRAME, res.predicted[k])),
+            ("/mpc/status", status),
+        ]
+        if model is not None:
+            msgs.append(("/mpc/obstacles", model))
         for topic, msg in msgs:
             sink.write(topic, s, m.serialize(msg, TOPICS[topic]))
             count += 1
@@ -143,16 +163,7 @@ def replay_bag(
     with open_bag(out_bag, fmt, option="--out", force=False) as sink:
         n_messages = _write_bag(sink, bag_path, res)
     _write_felt(out / "felt.csv", res)
-    segments = {
-        "frame": ODOM_FRAME,
-        "columns": ["x1_m", "y1_m", "x2_m", "y2_m"],
-        "final": res.segments,
-        "at_solve": [
-            {"t_s": s * 1e-9, "segments": seg}
-            for s, seg in zip(res.solve_ns.tolist(), res.segments_at_solve, strict=True)
-        ],
-    }
-    (out / "segments.json").write_text(json_text(segments, indent=None), encoding="utf-8")
+    _write_segments(out / "segments.json", res)
     stats = solve_statistics(res)
     (out / "solves.json").write_text(json_text(stats), encoding="utf-8")
     plot_replay(rec, res, out / "replay.png", title=f"{bag_path.name}: {assist.name} open loop")

@@ -3,8 +3,10 @@
 Rates (ticks are ``params.sim.tick_s``): pose, ``/tf``, ``cmd_vel``, felt force and handle
 pose at :data:`~.topics.POSE_RATE_HZ`; the hand force every tick; sonar (one
 ``PointCloud`` in ``base_link`` with one point per transducer in the robot file's order,
-NaN for no echo, and one ``Range`` per transducer) per sweep; path, obstacles and status
-per solve; ``/tf_static`` and ``/map_walls`` once at the first stamp.
+NaN for no echo, and one ``Range`` per transducer) per sweep; path and status
+per solve, the obstacles the obstacles: at the first solve and then at each solve that sees a
+new sweep (the model changes only then); ``/tf_static`` and ``/map_walls`` once at the first
+stamp.
 """
 
 from __future__ import annotations
@@ -86,39 +88,36 @@ def status_diagnostics(m: Messages, ns: int, status: int, solve_ms: float, activ
 
 
 class ObstacleMarkers:
-    """``/mpc/obstacles``: DELETEALL (the stale model goes), then the current one in odom.
+    """``/mpc/obstacles``: DELETEALL (the stale model goes), then the current one, in odom.
 
-    The model changes only when a sweep arrives, a tenth of the solves: its points are
-    converted once and reused until the arrays handed in change.
+    Published when the model changes (a sweep arrived; the first solve), not at every
+    solve: solves outpace sweeps ten to one under the default preset, and an unchanged
+    model drawn again adds nothing but bag size and export time.
     """
 
     def __init__(self, m: Messages) -> None:
         self.m = m
         self._model: tuple[np.ndarray, np.ndarray] | None = None
-        self._pts: list[Msg] = []
-        self._ends: list[Msg] = []
 
-    def __call__(self, ns: int, points: np.ndarray, segments: np.ndarray) -> Msg:
+    def update(self, ns: int, points: np.ndarray, segments: np.ndarray) -> Msg | None:
+        """The marker array for the model at ``ns``, or None if it is the one last sent
+        (the same arrays, as :func:`~.obstacle_timeline.model_timeline` yields them)."""
+        if self._model is not None and self._model[0] is points and self._model[1] is segments:
+            return None
+        self._model = (points, segments)  # held, so that identity means the same model
         m = self.m
-        if self._model is None or self._model[0] is not points or self._model[1] is not segments:
-            self._model = (points, segments)  # held, so that identity means the same model
-            self._pts = m.points(points)
-            self._ends = m.points(np.asarray(segments, dtype=float).reshape(-1, 2))
         mk = m.t["visualization_msgs/msg/Marker"]
         markers = [m.marker(ns, ODOM_FRAME, "", 0, mk.CUBE, mk.DELETEALL)]
-        if self._pts:
+        if len(points):
             orange = (1.0, 0.5, 0.0, 1.0)
             markers.append(
-                m.marker(
-                    ns, ODOM_FRAME, "points", 0, mk.SPHERE_LIST, mk.ADD, self._pts, 0.05, orange
-                )
+                m.marker(ns, ODOM_FRAME, "points", 0, mk.SPHERE_LIST, mk.ADD, points, 0.05, orange)
             )
-        if self._ends:
+        if len(segments):
+            ends = np.asarray(segments, dtype=float).reshape(-1, 2)
             green = (0.0, 0.8, 0.2, 1.0)
             markers.append(
-                m.marker(
-                    ns, ODOM_FRAME, "segments", 0, mk.LINE_LIST, mk.ADD, self._ends, 0.04, green
-                )
+                m.marker(ns, ODOM_FRAME, "segments", 0, mk.LINE_LIST, mk.ADD, ends, 0.04, green)
             )
         return m.marker_array(markers)
 
@@ -191,7 +190,9 @@ def _solves(trace: Trace, m: Messages, params: SystemParams) -> Iterator[Item]:
     markers = ObstacleMarkers(m)
     for s, status, solve_ms, active, predicted, (points, segments) in rows:
         yield s, "/mpc/predicted_path", m.path(s, ODOM_FRAME, predicted)
-        yield s, "/mpc/obstacles", markers(s, points, segments)
+        changed = markers.update(s, points, segments)
+        if changed is not None:
+            yield s, "/mpc/obstacles", changed
         yield s, "/mpc/status", status_diagnostics(m, s, int(status), float(solve_ms), int(active))
 
 
