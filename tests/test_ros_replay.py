@@ -52,6 +52,20 @@ def test_exported_run_replays_to_the_closed_loop(
     assert len(trace["segments"]) >= 4
     # Echoes cross the bag as float32 (Point32): segments agree to that precision.
     np.testing.assert_allclose(final, trace["segments"], atol=1e-6)
+    # Sense before avoid: a sweep reaches the model before the solve of its own tick.
+    changed_at = [c["t_s"] for c in segments["changes"]]
+    np.testing.assert_allclose(changed_at, trace["sonar_t"], atol=1e-9)
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out / ("replay.bag" if fmt == "ros1" else "bag")]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/mpc/status"]
+        active = [
+            int(next(kv.value for kv in reader.deserialize(raw, c.msgtype).status[0].values
+                     if kv.key == "active_constraints"))
+            for c, _, raw in reader.messages(connections=conns)
+        ]  # fmt: skip
+    # The same obstacle model at every solve: the same constraints survive the culling.
+    np.testing.assert_array_equal(active, trace["mpc_active_constraints"])
 
     felt = np.loadtxt(out / "felt.csv", delimiter=",", skiprows=1)
     ticks = np.rint(felt[:, 0] / trace.dt_s).astype(int)
