@@ -45,8 +45,9 @@ def test_operator_force_reproduces_the_command(w_c: float) -> None:
         assert abs(-np.sin(theta) * f_m[0] + np.cos(theta) * f_m[1]) < 1e-12
 
 
-def test_felt_force_of_command_is_the_controllers() -> None:
-    p = TeleopParams()
+@pytest.mark.parametrize("w_c", [1.0, 0.25])
+def test_felt_force_of_command_is_the_controllers(w_c: float) -> None:
+    p = TeleopParams(w_c=w_c)
     rng = np.random.default_rng(8)
     for _ in range(10):
         theta = rng.uniform(-np.pi, np.pi)
