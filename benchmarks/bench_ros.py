@@ -143,7 +143,8 @@ def bench_export(duration_s: float, tmp: Path) -> dict[str, float]:
             best = min(best, time.perf_counter() - t0)
         out[fmt] = duration_s / best
         print(
-            f"export {fmt:16s} {duration_s:6.0f} s simulated in {best:6.2f} s: {duration_s / best:6.1f}x (target >= 20x)"
+            f"export {fmt:16s} {duration_s:6.0f} s simulated in {best:6.2f} s: "
+            f"{duration_s / best:6.1f}x (target >= 20x)"
         )
     return out
 
@@ -163,9 +164,10 @@ def bench_replay(duration_s: float, tmp: Path) -> dict[str, float]:
     stats = json.loads((out / "solves.json").read_text())
     ratio = duration_s / wall
     print(
-        f"replay mpc-lines    {duration_s:6.0f} s recorded in {wall:6.2f} s: {ratio:6.1f}x real time "
-        f"(target >= 1x); open loop alone {summary['realtime_factor']:.1f}x; "
-        f"{stats['solves']} solves, {stats['status_counts']}, mean {stats['solve_ms']['mean']:.2f} ms"
+        f"replay mpc-lines    {duration_s:6.0f} s recorded in {wall:6.2f} s: "
+        f"{ratio:6.1f}x real time (target >= 1x); open loop alone "
+        f"{summary['realtime_factor']:.1f}x; {stats['solves']} solves, "
+        f"{stats['status_counts']}, mean {stats['solve_ms']['mean']:.2f} ms"
     )
     return {"replay_x_realtime": ratio, "open_loop_x_realtime": float(summary["realtime_factor"])}
 
