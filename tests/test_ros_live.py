@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 
 pytest.importorskip("foxglove")
 websockets = pytest.importorskip("websockets")
@@ -163,3 +164,6 @@ def test_simulate_serves_foxglove_and_writes_the_bag(tmp_path: Path) -> None:
     with AnyReader([tmp_path / "bag"]) as reader:
         assert reader.topics["/haptic/operator_wrench"].msgcount == 500
         assert reader.topics["/RosAria/pose"].msgcount == 50
+    meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())
+    manifest = json.loads(meta["rosbag2_bagfile_information"]["custom_data"]["mpcteleop.manifest"])
+    assert manifest["preset"] == "default" and manifest["scenario"] == "wall"

@@ -83,7 +83,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.bag is not None:
         from .ros.trace_export import export_trace
 
-        count = export_trace(trace, args.bag, force=args.force, option="--bag")
+        labels = {"preset": args.preset}
+        count = export_trace(trace, args.bag, force=args.force, option="--bag", labels=labels)
         print(f"wrote {args.bag} (rosbag2-mcap, {count} messages)")
     print(
         f"{metrics['scenario']}: assist={metrics['assist']} operator={metrics['operator']} "

@@ -225,12 +225,18 @@ def topic_types(params: SystemParams) -> dict[str, str]:
     return types
 
 
-def write_trace(sink: BagSink, trace: Trace, params: SystemParams) -> int:
-    """Write the trace's topics and manifest into an open bag; return the message count."""
+def write_trace(
+    sink: BagSink, trace: Trace, params: SystemParams, labels: dict[str, str] | None = None
+) -> int:
+    """Write the trace's topics and manifest into an open bag; return the message count.
+
+    ``labels`` join the manifest in the bag (``preset``: the run's manifest does not name
+    the preset its parameters came from; ``simulate --bag`` knows it).
+    """
     types = topic_types(params)
     for topic, typename in types.items():
         sink.add_topic(topic, typename)
-    sink.set_manifest(json_text(trace.manifest, indent=None))
+    sink.set_manifest(json_text({**trace.manifest, **(labels or {})}, indent=None))
     m = sink.messages
     count = 0
     for s, topic, msg in trace_messages(trace, m, params):
@@ -246,11 +252,12 @@ def export_trace(
     *,
     force: bool = False,
     option: str = "OUT",
+    labels: dict[str, str] | None = None,
 ) -> int:
     """Write ``trace`` as a bag at ``out`` (a folder for rosbag2, a file for ROS 1).
 
-    Returns the number of messages written.
+    Returns the number of messages written; ``labels`` see :func:`write_trace`.
     """
     params = trace_params(trace)
     with open_bag(out, fmt, option=option, force=force) as sink:
-        return write_trace(sink, trace, params)
+        return write_trace(sink, trace, params, labels)
