@@ -60,8 +60,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     params = params_from_args(args)
     if args.duration is not None:
         check_duration(args.duration, params, "--duration", assisted=args.assist != "none")
-    if args.bag is not None or args.foxglove is not None:
-        ros_imports()
+    if args.bag is not None:
+        ros_imports("rosbags")
+    if args.foxglove is not None:
+        ros_imports("foxglove")
     if args.bag is not None and Path(args.bag).exists() and not args.force:
         raise ConfigError(f"--bag {args.bag}: already exists; use --force to replace it")
     live = _live_view(args, spec, params)

@@ -17,6 +17,7 @@ The ``ros`` extra (``pip install mpcteleop[ros]``) provides rosbags, mcap and fo
 from __future__ import annotations
 
 import argparse
+import importlib
 from typing import Any
 
 from .cli_args import add_force_option, add_params_options, params_from_args
@@ -28,14 +29,15 @@ __all__ = ["add_export_parser", "add_replay_parser", "add_ros_option", "ros_impo
 _FORMATS = ("rosbag2-mcap", "rosbag2-sqlite3", "ros1")
 
 
-def ros_imports() -> None:
-    """Fail with a message naming the extra when the ROS libraries are not installed."""
-    try:
-        import rosbags  # noqa: F401
-    except ImportError:
-        raise ConfigError(
-            "the ROS commands need the 'ros' extra: pip install 'mpcteleop[ros]'"
-        ) from None
+def ros_imports(*modules: str) -> None:
+    """Fail with a message naming the extra when a ROS library is not installed."""
+    for name in modules or ("rosbags",):
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            raise ConfigError(
+                f"this needs {name}, of the 'ros' extra: pip install 'mpcteleop[ros]'"
+            ) from None
 
 
 def _export(args: argparse.Namespace) -> int:
