@@ -145,7 +145,7 @@ def open_bag(path: str | Path, fmt: BagFormat, *, option: str, force: bool) -> I
         target, option=option, force=force, marker="metadata.yaml", what="a bag"
     ) as tmp:
         # rosbags creates the bag folder and names its storage file after it: write into
-        # tmp/<name> and lift the files up, so the bag reads <name>/<name>_0.mcap.
+        # tmp/<name> and lift the files up, so the bag reads <name>/<name>.mcap (or .db3).
         inner = tmp / target.name
         writer2 = Ros2Writer(inner, version=Ros2Writer.VERSION_LATEST, storage_plugin=plugin)
         writer2.open()
