@@ -7,6 +7,7 @@ never exceptions. These errors are for bad input at the edges: files, configurat
 from __future__ import annotations
 
 __all__ = [
+    "BagError",
     "CacheError",
     "CacheWarning",
     "ConfigError",
@@ -52,3 +53,9 @@ class CacheWarning(RuntimeWarning):
 class ProtocolError(MpcteleopError, ValueError):
     """A network message (the cockpit's WebSocket) is malformed, too large, too frequent or
     out of range; it is refused with this message and nothing else happens."""
+
+
+class BagError(MpcteleopError, ValueError):
+    """A robot bag cannot be replayed or written as asked: a missing topic, a topic of the
+    wrong type, stamps that go back, a truncated file; the message names the bag and the
+    topic, or the offset, and the value."""

@@ -62,6 +62,7 @@ __all__ = ["RunInfo", "Simulation", "run"]
 
 _NEAR_REFRESH_TICKS = 50  # how often the robot's list of nearby walls is refreshed
 _STOP_CHECK_TICKS = 100  # how often ``stop_when`` is asked
+_OBSERVE_TICKS = 20  # how often ``observer`` is shown the run (50 Hz: a live view's rate)
 
 
 @dataclass(frozen=True)
@@ -376,6 +377,7 @@ def run(
     progress: Callable[[float], None] | None = None,
     handle_start: FloatArray | None = None,
     stop_when: Callable[[FloatArray], bool] | None = None,
+    observer: Callable[[Snapshot], None] | None = None,
 ) -> Trace:
     """Simulate the teleoperated robot in ``world`` for ``duration_s`` and return its trace.
 
@@ -386,6 +388,8 @@ def run(
     progress : called now and then with the share of the run done, in [0, 1]
     stop_when : asked every ``_STOP_CHECK_TICKS`` with the robot pose (3,); True ends the
         run there (for example at the goal), and the trace holds the ticks run so far
+    observer : shown the :meth:`Simulation.snapshot` after ticks 0, 20, 40, ... (every
+        ``_OBSERVE_TICKS``: a live view's 50 Hz)
     """
     n_ticks = round(duration_s / params.sim.tick_s)
     sim = Simulation(
@@ -393,6 +397,8 @@ def run(
     )
     for n in range(n_ticks):
         sim.step()
+        if observer is not None and n % _OBSERVE_TICKS == 0:
+            observer(sim.snapshot())
         if progress is not None and n % 1000 == 0:
             progress(n / max(n_ticks, 1))
         if stop_when is not None and n % _STOP_CHECK_TICKS == 0 and stop_when(sim.pose):
