@@ -15,7 +15,14 @@ from dataclasses import dataclass, replace
 from .errors import ConfigError
 from .params import SystemParams
 
-__all__ = ["DEFAULT_MARGIN_M", "LEVERS", "Lever", "default_params", "variant"]
+__all__ = [
+    "DEFAULT_MARGIN_M",
+    "LEVERS",
+    "STEERING_TORQUE_NM",
+    "Lever",
+    "default_params",
+    "variant",
+]
 
 DEFAULT_MARGIN_M = 0.05  # clearance kept beyond the footprint: sonar noise and a 0.2 s ZOH
 
@@ -49,10 +56,15 @@ def _plan_fallback(p: SystemParams) -> SystemParams:
     return replace(p, mpc=replace(p.mpc, fallback="plan"))
 
 
+STEERING_TORQUE_NM = 0.5  # the torque an operator holds on the handle to steer (E26)
+
+
 def _turn_weight(p: SystemParams) -> SystemParams:
-    fx, _, ft = p.mpc.force_threshold
+    fx = p.mpc.force_threshold[0]
     q = p.mpc.force_weight
-    return replace(p, mpc=replace(p.mpc, force_weight=(q[0], q[1], q[0] * (fx / ft) ** 2)))
+    return replace(
+        p, mpc=replace(p.mpc, force_weight=(q[0], q[1], q[0] * (fx / STEERING_TORQUE_NM) ** 2))
+    )
 
 
 def _carve_free_space(p: SystemParams) -> SystemParams:
@@ -97,10 +109,11 @@ LEVERS: tuple[Lever, ...] = (
     ),
     Lever(
         "turn-weight",
-        "E20: Q = diag(1, 1, 0.1) with a_theta = 10 makes a corrective turn nearly free, so "
-        "the MPC steers the robot away from the path (and into rotational deadlocks); the "
-        "torque is weighted like the forces at the same share of its threshold (4.13): "
-        "Q33 = Q11 (5 N / 2 N m)^2 = 6.25",
+        "E20, E26: with Q = diag(1, 1, 0.1) and a_theta = 10 a corrective turn is nearly "
+        "free; the MPC then stops a robot pushed at a wall by turning it side-on (it cannot "
+        "move sideways) and holding the operator's steering torque, a deadlock. Weighting "
+        "the torque so that holding a 0.5 N m steering torque costs what cancelling a 5 N "
+        "push does, Q33 = Q11 (5 N / 0.5 N m)^2 = 100, makes braking the cheaper stop",
         _turn_weight,
     ),
     Lever(
