@@ -36,12 +36,12 @@ def rng() -> np.random.Generator:
 
 @pytest.fixture(scope="session")
 def corridor_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A 3 s assisted run (mpc-lines, default preset) in the corridor, saved as a run folder:
-    the walls are in sonar range from the start, so segments, constraints and felt forces
-    are all non-trivial."""
+    """A 5 s assisted run (mpc-lines, default preset) in the corridor, saved as a run folder:
+    the walls are in sonar range from the start and the box is reached, so segments,
+    constraints and felt forces (about 1 N at most) are all non-trivial."""
     from mpcteleop.config import preset
     from mpcteleop.sim.session import RunSpec, simulate
 
-    spec = RunSpec(scenario="corridor", assist="mpc-lines", duration_s=3.0, seed=3)
+    spec = RunSpec(scenario="corridor", assist="mpc-lines", duration_s=5.0, seed=3)
     trace = simulate(spec, preset("default"))
     return trace.save(tmp_path_factory.mktemp("corridor") / "run")

@@ -33,18 +33,18 @@ _SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 WALLS = np.array([[2.0, -1.0, 2.0, 1.0], [0.0, 1.0, 2.0, 1.0]])
 
 
-def _frame(t: float) -> dict[str, Any]:
-    return {
-        "t": t,
-        "x_s": np.array([0.5, -0.25, 0.3]),
-        "f_m": np.array([3.0, 0.0, 0.1]),
-        "f_c": np.array([-1.5, 0.25, 0.0]),
-        "c_d": np.array([-0.1, 0.0, 0.0]),
-        "sweep": np.array([[1.9, 0.1], [np.nan, np.nan], [1.95, -0.2]]),
-        "predicted": np.array([[0.5, -0.25, 0.3], [0.6, -0.2, 0.3]]),
-        "points": np.zeros((0, 2)),
-        "segments": np.array([[1.98, -0.5, 1.98, 0.5]]),
-    }
+def _frame(t: float) -> Snapshot:
+    return Snapshot(
+        tick=round(t * 1000), t_s=t,
+        x_s=np.array([0.5, -0.25, 0.3]), xd_s=np.zeros(3), x_h=np.zeros(3),
+        f_m=np.array([3.0, 0.0, 0.1]), f_c=np.array([-1.5, 0.25, 0.0]),
+        c_d=np.array([-0.1, 0.0, 0.0]), clutch=False, hold=0, in_contact=False, contacts=0,
+        sweep=1, sonar_range=np.array([1.4, np.nan, 1.45]),
+        sonar_points=np.array([[1.9, 0.1], [np.nan, np.nan], [1.95, -0.2]]),
+        solves=1, points=np.zeros((0, 2)), segments=np.array([[1.98, -0.5, 1.98, 0.5]]),
+        predicted=np.array([[0.5, -0.25, 0.3], [0.6, -0.2, 0.3], [np.nan, np.nan, np.nan]]),
+        status=0, solve_ms=0.3,
+    )  # fmt: skip
 
 
 def _decoder(channel: dict[str, Any]) -> Any:
