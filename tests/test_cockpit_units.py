@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -302,3 +303,42 @@ def test_a_bad_message_gets_an_error_and_changes_nothing(client: tuple[Any, Any]
             assert "read-only" in json.loads(viewer.receive_text())["error"]
         assert session.operator.cursor == (0.05, -0.02, 0.3)
     assert session.operator.cursor is None  # the driver left
+
+
+def test_drive_shows_a_live_view_each_world_and_snapshots_at_50_hz() -> None:
+    """``drive --foxglove``: the session hands its second viewer the walls of each world it
+    builds and a snapshot every 20 ticks, the same ones the page gets."""
+    from mpcteleop.cockpit.session import LIVE_TICKS, DriveSession, DriveSetup, WorldChoice
+    from mpcteleop.sim.scenarios import get_scenario
+
+    class Sink:
+        def __init__(self) -> None:
+            self.walls: list[np.ndarray] = []
+            self.ticks: list[int] = []
+
+        def show_world(self, walls: np.ndarray) -> None:
+            self.walls.append(walls)
+
+        def observe(self, frame: Any) -> None:
+            self.ticks.append(frame.tick)
+
+    sink = Sink()
+    setup = DriveSetup(
+        params=SystemParams(),
+        worlds={"corridor": WorldChoice(scenario="corridor"), "wall": WorldChoice(scenario="wall")},
+        world="corridor",
+        assist="none",
+        out_dir=Path("unused"),
+        live=sink,
+    )
+    session = DriveSession(setup, lambda text: None)
+    session.start()
+    try:
+        time.sleep(0.5)
+    finally:
+        session.stop()
+    assert len(sink.walls) == 1
+    np.testing.assert_array_equal(sink.walls[0], get_scenario("corridor").world.walls)
+    assert len(sink.ticks) >= 10  # about 25 in 0.5 s of real time
+    assert all(t % LIVE_TICKS == 0 for t in sink.ticks)
+    assert np.all(np.diff(sink.ticks) == LIVE_TICKS)

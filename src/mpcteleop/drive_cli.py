@@ -10,12 +10,15 @@ import webbrowser
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .cli_args import add_params_options, params_from_args, start_pose
 from .errors import ConfigError
 
 __all__ = ["add_drive_parser", "run_drive"]
 
 _LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
+FOXGLOVE_ADDRESS = "127.0.0.1:8766"  # beside the cockpit's own default port
 
 
 def _start_deg(text: str) -> tuple[float, float, float]:
@@ -51,6 +54,14 @@ def add_drive_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--port", type=_port, default=8765, help="port (default 8765; 0: any free)")
     p.add_argument("--out", default="out/drive", help="folder for recordings (default out/drive)")
     p.add_argument("--open", action="store_true", help="open the page in the default browser")
+    p.add_argument(
+        "--foxglove",
+        nargs="?",
+        const=FOXGLOVE_ADDRESS,
+        metavar="HOST:PORT",
+        help=f"also serve the drive live to Foxglove (default {FOXGLOVE_ADDRESS}: the cockpit "
+        "holds 8765)",
+    )
     p.set_defaults(func=run_drive)
     return p
 
@@ -99,6 +110,7 @@ def run_drive(args: argparse.Namespace) -> int:
             raise ConfigError(f"--scenario {label!r}: unknown; known: {', '.join(SCENARIOS)}")
         worlds[label] = WorldChoice(scenario=label, start_deg=args.start)
     preset_args = ["--preset", args.preset] + (["--params", args.params] if args.params else [])
+    live = _live_view(args, params)
     setup = DriveSetup(
         params=params,
         worlds=worlds,
@@ -106,6 +118,7 @@ def run_drive(args: argparse.Namespace) -> int:
         assist=args.assist,
         out_dir=Path(args.out),
         preset_args=preset_args,
+        live=live,
     )
     if args.host not in _LOCAL_HOSTS:
         print(
@@ -131,4 +144,21 @@ def run_drive(args: argparse.Namespace) -> int:
         server.run(sockets=[sock])
     finally:
         session.stop()
+        if live is not None:
+            live.close()
     return 0
+
+
+def _live_view(args: argparse.Namespace, params: Any) -> Any:
+    """The Foxglove server ``--foxglove`` asks for (walls come with each world), or None."""
+    if args.foxglove is None:
+        return None
+    from .ros_cli import ros_imports
+
+    ros_imports("foxglove")
+    from .ros.live import LiveView, parse_address
+
+    host, port = parse_address(args.foxglove)
+    live = LiveView(params, np.zeros((0, 4)), host=host, port=port, pace=False)
+    print(f"mpcteleop drive: serving the drive to Foxglove at ws://{live.address}", flush=True)
+    return live

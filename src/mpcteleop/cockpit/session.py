@@ -24,15 +24,17 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from ..avoidance.registry import ASSISTS, make_assist
 from ..errors import MpcteleopError
+from ..geometry import FloatArray
 from ..outputs import json_text, output_dir
 from ..params import SystemParams
 from ..sim.loop import RunInfo, Simulation
 from ..sim.operators import write_hand_csv
 from ..sim.session import RunSpec, resolve_world, write_run
+from ..sim.snapshot import Snapshot
 from ..sim.world import World
 from .coupling import CouplingGains, CouplingOperator
 from .frames import frame, world_message
@@ -42,6 +44,7 @@ from .schema import ConfigMessage, ControlMessage
 __all__ = ["FRAME_TICKS", "MAX_RECORDING_S", "DriveSession", "DriveSetup", "WorldChoice"]
 
 FRAME_TICKS = 10  # a frame every 10 ms: input-to-frame latency stays within the 20 ms target
+LIVE_TICKS = 20  # the Foxglove view's rate, as for ``simulate --foxglove``
 MAX_RECORDING_S = 600.0  # a recording stops and is written after 10 min (memory)
 _KEEP_S = 10.0  # without a recording, the simulation keeps only this much history
 _MAX_BATCH = 200  # ticks run between two looks at the controls, when catching up
@@ -84,6 +87,14 @@ class DriveSetup:
     out_dir: Path
     preset_args: list[str] = field(default_factory=list)  # --preset/--params, for replays
     seed: int = 0
+    live: LiveSink | None = None  # drive --foxglove: shown the world and a snapshot at 50 Hz
+
+
+class LiveSink(Protocol):
+    """A second viewer of the drive (the Foxglove view of ``drive --foxglove``)."""
+
+    def show_world(self, walls: FloatArray) -> None: ...
+    def observe(self, frame: Snapshot) -> None: ...
 
 
 class DriveSession:
@@ -158,6 +169,8 @@ class DriveSession:
             world_message(world, self.world_name, self.assist_name, setup.params)
         )
         self._send(self._world_text)
+        if setup.live is not None:
+            setup.live.show_world(world.walls)
 
     def _loop(self) -> None:
         while not self._stop.is_set():
@@ -228,6 +241,8 @@ class DriveSession:
         }
         self._send(json.dumps(frame(snap, state, self._last_sweep, self._last_solve)))
         self._last_sweep, self._last_solve = snap.sweep, snap.solves
+        if self.setup.live is not None and sim.n % LIVE_TICKS == 0:
+            self.setup.live.observe(snap)
 
     def _tell_if_behind(self) -> None:
         rtf = self._pacer.realtime_factor()

@@ -153,6 +153,14 @@ class LiveView:
         self.f_c = ch.Vector3Channel("/haptic/felt_wrench", context=c)
         self.status = foxglove.Channel("/mpc/status", context=c, message_encoding="json")
 
+    def show_world(self, walls: FloatArray) -> None:
+        """A new run in another world (the cockpit's reset or switch): new walls, and stamps
+        from now, so the view's clock never goes back."""
+        self._walls = np.asarray(walls, dtype=float).reshape(-1, 4)
+        self._start_ns = time.time_ns()
+        self._wall0 = time.perf_counter()
+        self._last_static = -math.inf
+
     @property
     def address(self) -> str:
         return f"{self.host}:{self.port}"
