@@ -113,9 +113,11 @@ def _fresh(page: Any, assist: str) -> None:
         page.select_option("#assist", assist)
     else:
         page.click("#reset")
+    # A frame of the previous simulation can still arrive after the reset; its clock is
+    # further on, so a frame between 0.2 s and 1.5 s is the new simulation's.
     page.wait_for_function(
         f"cockpit.world && cockpit.world.assist === '{assist}'"
-        " && cockpit.frame && cockpit.frame.t > 0.2"
+        " && cockpit.frame && cockpit.frame.t > 0.2 && cockpit.frame.t < 1.5"
     )
 
 
@@ -146,7 +148,6 @@ def test_dragging_toward_a_wall_under_mpc_lines_stops_short_and_pushes_back(
     page: Any, tmp_path: Path
 ) -> None:
     _fresh(page, "mpc-lines")
-    x0 = _frame(page)["x_s"]
     _drag(page, 0.0, 0.95)
     page.wait_for_function("cockpit.feltArrowPx > 5", timeout=10000)  # f_c drawn
     time.sleep(2.0)  # keep pushing at the wall
@@ -156,7 +157,8 @@ def test_dragging_toward_a_wall_under_mpc_lines_stops_short_and_pushes_back(
     time.sleep(3.0)
     f = _frame(page)
     page.mouse.up()
-    assert np.hypot(f["x_s"][0] - x0[0], f["x_s"][1] - x0[1]) > 0.1  # it moved
+    # It moved from the start (y = 0) toward the wall at y = 0.7, and kept r = 0.3 from it.
+    assert 0.2 < f["x_s"][1] < 0.7 - 0.25
     assert f["contacts"] == 0 and not f["contact"]
 
 
