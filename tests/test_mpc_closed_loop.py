@@ -83,7 +83,9 @@ def test_empty_world_assisted_equals_unassisted_up_to_e14() -> None:
     plain = simulate(spec, PARAMS)
     assisted = simulate(RunSpec(**{**spec.__dict__, "assist": "mpc-lines"}), PARAMS)
     f_c = np.linalg.norm(assisted["f_c"], axis=1)
-    assert np.all(f_c[assisted["mpc_t"].size > 0 :] < 2 * FREE_SPACE_N)
+    # From the first solve on (at t = 0, applied after mpc.latency_s): only the E14 force.
+    first = round((assisted["mpc_t"][0] + PARAMS.mpc.latency_s) / assisted.dt_s)
+    assert np.all(f_c[first:] < 2 * FREE_SPACE_N)
     # A felt force of ~0.03 N along the operator's moves the robot by millimetres.
     gap = np.hypot(*(assisted["x_s"][:, :2] - plain["x_s"][:, :2]).T)
     assert gap.max() < 0.05

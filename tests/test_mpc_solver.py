@@ -38,12 +38,11 @@ def test_qp_solution_satisfies_kkt(rng: np.random.Generator) -> None:
         M = rng.normal(size=(n, n))
         H = M @ M.T + 0.1 * np.eye(n)
         g, C = rng.normal(size=n), rng.normal(size=(m, n))
-        b = rng.uniform(-1.0, 1.0, m)
+        # Feasible by construction (a point strictly inside), so every QP has an answer.
+        b = C @ rng.normal(size=n) + rng.uniform(0.0, 1.0, m)
         x, u = np.empty(n), np.empty(m)
         rows = np.arange(m, dtype=np.int64)
         status, _ = _qp_solve(H, g, C, b, rows, m, n, 0, x, u)
-        if status == -1:  # certified infeasible: a phase-1 LP would confirm; skip
-            continue
         assert status == 0
         assert np.all(C @ x - b <= 1e-8)
         assert np.all(u >= -1e-12)

@@ -67,6 +67,8 @@ def test_mobilesim_map_becomes_a_world(tmp_path: Path) -> None:
 
 
 def test_real_mobilesim_maps_load(shared_data: Path) -> None:
-    for f in sorted((shared_data / "maps").glob("*.map")):
+    maps = sorted((shared_data / "maps").glob("*.map"))
+    assert len(maps) >= 3  # the shared data's building maps are there to be read
+    for f in maps:
         world = load_world(f)
         assert world.walls.shape[0] > 0 and world.start is not None
