@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Literal
 
 import numpy as np
@@ -126,11 +127,28 @@ def test_force_constraint_feasible_at_zero_whatever_the_forecast() -> None:
 
 
 def test_objective_is_the_cost_for_a_feasible_plan(rng: np.random.Generator) -> None:
-    pr = mp.build_problem(_observation(rng, push=1.0), MODEL, MpcParams(), "points")
+    obs = _observation(rng, push=1.0)
+    # A steady 1 N push from rest with the points moved 3 m out: the free-space plan then
+    # meets every constraint.
+    far = replace(
+        obs,
+        xd_s=np.zeros(3),
+        force=np.tile([1.0, 0.0, 0.0], (obs.force.shape[0], 1)),
+        points=obs.points * 0.3 + np.array([3.0, 0.0]),
+    )
+    pr = mp.build_problem(far, MODEL, MpcParams(), "points")
     z = mp.free_space_guess(pr)
-    col, hard = mp.violations(pr, z)
-    if col == 0.0 and hard == 0.0:
-        assert mp.objective(pr, z) == pytest.approx(mp.evaluate(pr, z).cost, abs=1e-12)
+    assert mp.violations(pr, z) == (0.0, 0.0)
+    assert mp.objective(pr, z) == pytest.approx(mp.evaluate(pr, z).cost, abs=1e-12)
+    # Near obstacles the plan collides: the l1 collision penalty and the worst hard
+    # violation's penalty (E16) are added to the cost.
+    near = mp.build_problem(obs, MODEL, MpcParams(), "points")
+    ev = mp.evaluate(near, z)
+    col, hard = mp.violations(near, z)
+    assert col > 0.0
+    penalty = mp.COLLISION_PENALTY_PER_M * np.maximum(ev.clearance_viol, 0.0).sum()
+    penalty += mp.HARD_PENALTY * hard
+    assert mp.objective(near, z) == pytest.approx(ev.cost + penalty, rel=1e-9)
     z_bad = np.full(10, 50.0)  # far beyond the force threshold
     assert mp.objective(pr, z_bad) > mp.evaluate(pr, z_bad).cost + 1e3
 
