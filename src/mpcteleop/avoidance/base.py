@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import IntEnum
 from typing import Literal, Protocol
 
 import numpy as np
@@ -31,8 +32,8 @@ __all__ = [
 ObstacleModel = Literal["none", "points", "segments"]
 
 
-class Status:
-    """Outcome codes of one assistance step, stored as ``mpc_status`` in the trace."""
+class Status(IntEnum):
+    """Outcome codes of one assistance step, stored as ``mpc_status`` in the trace (ints)."""
 
     OK = 0  # solved, every constraint met
     INACTIVE = 1  # nothing in reach: the free-space answer, no solve needed
@@ -42,14 +43,7 @@ class Status:
     ERROR = 5  # the step raised; the loop held the robot (see sim.watchdog)
 
 
-STATUS_NAMES: dict[int, str] = {
-    Status.OK: "ok",
-    Status.INACTIVE: "inactive",
-    Status.SOFT: "soft",
-    Status.FAILED: "failed",
-    Status.LATE: "late",
-    Status.ERROR: "error",
-}
+STATUS_NAMES: dict[int, str] = {int(s): s.name.lower() for s in Status}  # as in metrics
 
 
 @dataclass(frozen=True, slots=True)

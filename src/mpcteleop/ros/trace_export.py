@@ -69,7 +69,13 @@ def pose_stride(dt_s: float) -> int:
     return max(1, round(1.0 / (POSE_RATE_HZ * dt_s)))
 
 
-_LEVEL = {Status.OK: 0, Status.INACTIVE: 0, Status.SOFT: 1, Status.LATE: 1, Status.FAILED: 1}
+_LEVEL: dict[int, int] = {
+    Status.OK: 0,
+    Status.INACTIVE: 0,
+    Status.SOFT: 1,
+    Status.LATE: 1,
+    Status.FAILED: 1,
+}
 
 
 def status_diagnostics(m: Messages, ns: int, status: int, solve_ms: float, active: int) -> Msg:
