@@ -35,12 +35,13 @@ from typing import Any
 
 import numpy as np
 
+from mpcteleop.data_paths import shared_data_dir
 from mpcteleop.io.carmen import read_log, scan_points, sonar_like
 from mpcteleop.mapping.segments import SegmentExtractor
 from mpcteleop.params import MapperParams
 from mpcteleop.report.segment_bench import METHODS, score_log, simulate_map_runs
 
-DATA = Path(__file__).resolve().parents[2] / "shared/data"
+DATA = shared_data_dir()
 PARAMS = MapperParams(extractor="default")
 
 

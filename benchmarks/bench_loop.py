@@ -17,10 +17,11 @@ import sys
 import time
 from pathlib import Path
 
+from mpcteleop.data_paths import shared_data_dir
 from mpcteleop.params import SystemParams
 from mpcteleop.sim.session import RunSpec, simulate
 
-SHARED_MAP = Path(__file__).resolve().parents[2] / "shared" / "data" / "maps" / "office.map"
+SHARED_MAP = shared_data_dir() / "maps" / "office.map"
 
 
 def cases() -> list[tuple[str, RunSpec]]:

@@ -6,18 +6,14 @@ points); tests that need it skip cleanly when it is absent, so a fresh clone sti
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from mpcteleop.data_paths import shared_data_dir
+
 REPO = Path(__file__).resolve().parents[1]
-
-
-def shared_data_dir() -> Path:
-    env = os.environ.get("MPCTELEOP_SHARED_DATA")
-    return Path(env) if env else REPO.parent / "shared" / "data"
 
 
 @pytest.fixture

@@ -10,7 +10,6 @@ an ``error`` field and run again on the next resume).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -23,6 +22,7 @@ from .cli_args import (
     positive_int,
     share,
 )
+from .data_paths import shared_data_dir
 from .errors import ConfigError
 
 __all__ = ["add_bench_closed_loop_parser", "default_maps", "run_bench_closed_loop"]
@@ -33,9 +33,7 @@ DEFAULT_METHODS = "none,force-field,stop-zones,cbf"
 def default_maps() -> list[str]:
     """The ``.map`` files of the shared data folder (``MPCTELEOP_SHARED_DATA`` or
     ``../shared/data`` beside the repository), or none when it is absent."""
-    env = os.environ.get("MPCTELEOP_SHARED_DATA")
-    root = Path(env) if env else Path(__file__).resolve().parents[2].parent / "shared" / "data"
-    return sorted(str(p) for p in (root / "maps").glob("*.map"))
+    return sorted(str(p) for p in (shared_data_dir() / "maps").glob("*.map"))
 
 
 def _csv(text: str) -> tuple[str, ...]:
