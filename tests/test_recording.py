@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from mpcteleop.avoidance.base import AssistCommand, Observation, Status
-from mpcteleop.avoidance.recording import RecordingAssistance
+from mpcteleop.bench.recording import RecordingAssistance
 
 
 class _Fake:

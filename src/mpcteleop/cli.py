@@ -46,7 +46,8 @@ def _fmt(value: Any, digits: int) -> str:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .sim.session import RunSpec, check_duration, simulate, write_run
+    from .report.run_folder import write_run
+    from .sim.session import RunSpec, check_duration, simulate
 
     spec = RunSpec(
         scenario=args.scenario,

@@ -123,7 +123,7 @@ def _bench(
 ) -> dict[str, dict[str, dict[str, float]]]:
     """The synthetic sets, then the sets recorded from closed-loop runs."""
     from .avoidance.bench import SETS, run_solver_bench
-    from .avoidance.recording import record_closed_loop
+    from .bench.recording import record_closed_loop
 
     synthetic = [s for s in sets if s in SETS]
     results = run_solver_bench(

@@ -31,9 +31,10 @@ from ..errors import MpcteleopError
 from ..geometry import FloatArray
 from ..outputs import json_text, output_dir
 from ..params import SystemParams
+from ..report.run_folder import write_run
 from ..sim.loop import RunInfo, Simulation
 from ..sim.operators import write_hand_csv
-from ..sim.session import RunSpec, resolve_world, write_run
+from ..sim.session import RunSpec, resolve_world
 from ..sim.snapshot import Snapshot
 from ..sim.world import World
 from .coupling import CouplingGains, CouplingOperator

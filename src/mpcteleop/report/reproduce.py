@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..params import SystemParams
-from ..sim.session import RunSpec, simulate, write_run
+from ..sim.session import RunSpec, simulate
 from ..sim.trace import Trace
 from .events import EVENT_KINDS, Episode, ThesisEvent, detect, match
 from .figures import (
@@ -30,6 +30,7 @@ from .figures import (
 )
 from .html import write_html
 from .metrics import FORCE_ACTIVE_N, cos_nu
+from .run_folder import write_run
 
 __all__ = ["EXPERIMENTS", "Experiment", "reproduce"]
 

@@ -6,18 +6,13 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from ..avoidance.base import Assistance
 from ..avoidance.registry import make_assist
 from ..errors import ConfigError, ScenarioError
-from ..outputs import json_text
 from ..params import MAX_RUN_DURATION_S, OperatorParams, SystemParams
-from ..report.metrics import run_metrics
-from ..report.plots import plot_run
 from .loop import RunInfo, run
 from .operators import CarelessOperator, Operator, PathOperator, ReplayOperator, read_hand_csv
 from .scenarios import get_scenario
@@ -32,7 +27,6 @@ __all__ = [
     "make_operator",
     "resolve_world",
     "simulate",
-    "write_run",
 ]
 
 
@@ -163,16 +157,3 @@ def simulate(
         progress=progress,
         observer=observer,
     )
-
-
-def write_run(trace: Trace, out: str | Path) -> dict[str, Any]:
-    """Write trace.npz, manifest.json, metrics.json and run.png into ``out``; return metrics.
-
-    The files are written in place: to replace a run whole or not at all, write into the
-    folder :func:`mpcteleop.outputs.output_dir` yields.
-    """
-    out_dir = trace.save(out)
-    metrics = run_metrics(trace)
-    (out_dir / "metrics.json").write_text(json_text(metrics), encoding="utf-8")
-    plot_run(trace, out_dir / "run.png")
-    return metrics

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from ..avoidance.base import Assistance, AssistCommand, Observation, ObstacleModel
+from ..avoidance.registry import make_assist
 from ..params import SystemParams
 from ..sim.session import RunSpec, simulate
-from .base import Assistance, AssistCommand, Observation, ObstacleModel
-from .registry import make_assist
 
 __all__ = ["RecordingAssistance", "record_closed_loop"]
 
