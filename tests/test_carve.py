@@ -118,3 +118,32 @@ def test_the_adapter_hands_out_carved_segments_and_keeps_the_stack() -> None:
     off.stored = lambda: phantom.copy()  # type: ignore[method-assign]
     off.push(world_points(pose, ranges, units, params.sonar.mode), pose)
     np.testing.assert_array_equal(off.segments(), phantom)
+
+
+def test_segments_out_of_the_beams_reach_are_skipped_not_lost() -> None:
+    """The bounding-box shortcut changes nothing: the same pieces as clearing every segment.
+
+    The reference adds one beam far away, looking away from every segment, with a range
+    that puts every segment inside the beams' reach: it cuts nothing, but no segment is
+    skipped."""
+    rng = np.random.default_rng(7)
+    segs = np.hstack([rng.uniform(-6, 6, (60, 2)), rng.uniform(-6, 6, (60, 2))])
+    o = rng.uniform(-1, 1, (40, 2))
+    a = rng.uniform(-np.pi, np.pi, 40)
+    u, r = np.column_stack([np.cos(a), np.sin(a)]), rng.uniform(0.3, 1.7, 40)
+    got = carve_segments(segs, o, u, r, HALF, INC, TOL)
+    far_o = np.vstack([o, [100.0, 100.0]])
+    far_u, far_r = np.vstack([u, [1.0, 0.0]]), np.append(r, 300.0)
+    want = carve_segments(segs, far_o, far_u, far_r, HALF, INC, TOL)
+
+    def rows(x: np.ndarray) -> np.ndarray:
+        return x[np.lexsort(x.T[::-1])]
+
+    np.testing.assert_array_equal(rows(got), rows(want))
+    assert _length(got) < _length(segs)  # the beams cut some segments
+    lo, hi = o.min(axis=0) - r.max(), o.max(axis=0) + r.max()
+    outside = np.any(
+        (np.minimum(segs[:, :2], segs[:, 2:]) > hi) | (np.maximum(segs[:, :2], segs[:, 2:]) < lo),
+        axis=1,
+    )
+    assert outside.sum() >= 10  # and the shortcut skips others

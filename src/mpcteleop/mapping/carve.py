@@ -133,21 +133,37 @@ def carve_segments(
     keep = np.isfinite(rng)
     if seg.shape[0] == 0 or not keep.any():
         return seg.copy()
-    lo, hi = cleared_intervals(
-        seg,
-        np.asarray(origins, float).reshape(-1, 2)[keep],
-        np.asarray(axes, float).reshape(-1, 2)[keep],
-        rng[keep],
-        half_angle_rad,
-        max_incidence_rad,
-        range_tol_m,
+    o = np.asarray(origins, float).reshape(-1, 2)[keep]
+    # Only segments whose bounding box meets the beams' reach can be cut (the stack holds
+    # the whole run's walls, the beams the last few seconds').
+    reach = float(rng[keep].max())
+    box_lo, box_hi = o.min(axis=0) - reach, o.max(axis=0) + reach
+    near = np.all(
+        (np.minimum(seg[:, :2], seg[:, 2:]) <= box_hi)
+        & (np.maximum(seg[:, :2], seg[:, 2:]) >= box_lo),
+        axis=1,
     )
-    cut = lo < hi
-    touched = cut.any(axis=1)
+    touched = np.zeros(seg.shape[0], dtype=bool)
+    lo: FloatArray = np.zeros((0, 0))
+    hi: FloatArray = np.zeros((0, 0))
+    if near.any():
+        lo, hi = cleared_intervals(
+            seg[near],
+            o,
+            np.asarray(axes, float).reshape(-1, 2)[keep],
+            rng[keep],
+            half_angle_rad,
+            max_incidence_rad,
+            range_tol_m,
+        )
+        touched[near] = (lo < hi).any(axis=1)
+    index_near = np.cumsum(near) - 1  # row of each near segment in lo, hi
     out = [seg[~touched]]
     lengths = np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1])
     for i in np.flatnonzero(touched):
-        pieces = _complement(lo[i, cut[i]], hi[i, cut[i]])
+        j = index_near[i]
+        cut = lo[j] < hi[j]
+        pieces = _complement(lo[j, cut], hi[j, cut])
         a, d = seg[i, :2], seg[i, 2:] - seg[i, :2]
         for t0, t1 in pieces:
             if (t1 - t0) * lengths[i] >= MIN_PIECE_M:
