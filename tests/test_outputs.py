@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import mpcteleop.lines_cli as lines_cli
-import mpcteleop.sim.session as session
+import mpcteleop.report.run_folder as run_folder
 from mpcteleop.bench.closed_loop import RESULTS, RunTask, SweepConfig, read_results, run_sweep
 from mpcteleop.bench.executors import InlineExecutor
 from mpcteleop.cli import main as cli_main
@@ -157,7 +157,7 @@ def test_a_failed_write_leaves_the_previous_run_intact(
     assert cli_main([*SIMULATE, "--out", str(out)]) == 0
     before = _snapshot(out)
     # The trace is already written when metrics.json (or run.png) cannot be.
-    _break(monkeypatch, session, fails)
+    _break(monkeypatch, run_folder, fails)
     assert cli_main([*SIMULATE, "--seed", "5", "--out", str(out), "--force"]) == 1
     assert _snapshot(out) == before
     fresh = tmp_path / "fresh"
