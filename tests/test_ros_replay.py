@@ -74,12 +74,12 @@ def test_exported_run_replays_to_the_closed_loop(
     assert np.abs(f_c).max() > 0.5
     # Within solver tolerance: the SQP stops at pred_tol / step_tol, so two solves of
     # problems equal to float32 rounding agree to ~1e-3 of the force, not to the bit; where
-    # a problem has two near-equal optima the two runs may settle a solve apart (about 2 %
-    # of the ticks of this run), by at most a few per cent of the largest force.
+    # a problem has two near-equal optima the two runs may settle a solve apart (0.4 % of
+    # the ticks of this run: 1 % of the largest felt force, 4.6 % of the largest command).
     for got, want in ((felt[free, 4:7], f_c[free]), (felt[:, 1:4], trace["c_d"][ticks])):
         err = np.abs(got - want).max(axis=1) / np.abs(want).max()
-        assert np.mean(err <= 2e-3) >= 0.95
-        assert err.max() <= 0.1
+        assert np.mean(err <= 2e-3) >= 0.99
+        assert err.max() <= 0.05
     stats = json.loads((out / "solves.json").read_text())
     assert sum(stats["status_counts"].values()) == len(trace["mpc_t"])
     assert (out / "replay.png").stat().st_size > 0

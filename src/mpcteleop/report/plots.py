@@ -13,7 +13,14 @@ from matplotlib.axes import Axes
 
 from ..sim.trace import Trace
 
-__all__ = ["draw_world", "plot_run"]
+__all__ = ["draw_segments", "draw_world", "plot_run"]
+
+
+def draw_segments(ax: Axes, segments: np.ndarray, label: str = "Hough segments") -> None:
+    """Obstacle segments (S, 4) [m] as thick green lines, labelled once."""
+    for i, (x1, y1, x2, y2) in enumerate(np.asarray(segments).reshape(-1, 4)):
+        ax.plot([x1, x2], [y1, y2], color="tab:green", lw=3, alpha=0.7,
+                label=label if i == 0 else None)  # fmt: skip
 
 
 def draw_world(ax: Axes, trace: Trace, *, arrows: bool = False) -> None:
@@ -25,16 +32,8 @@ def draw_world(ax: Axes, trace: Trace, *, arrows: bool = False) -> None:
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if pts.size:
         ax.scatter(pts[:, 0], pts[:, 1], s=3, color="tab:orange", alpha=0.5, label="sonar points")
-    if "segments" in trace and trace["segments"].size:
-        for i, (x1, y1, x2, y2) in enumerate(trace["segments"]):
-            ax.plot(
-                [x1, x2],
-                [y1, y2],
-                color="tab:green",
-                lw=3,
-                alpha=0.7,
-                label="Hough segments" if i == 0 else None,
-            )
+    if "segments" in trace:
+        draw_segments(ax, trace["segments"])
     if "path" in trace:
         path = trace["path"]
         ax.plot(path[:, 0], path[:, 1], ls="--", color="tab:gray", lw=1, label="intended path")

@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from ..report.plots import draw_segments
 from .bag_reader import Recording
 from .open_loop import OpenLoopResult
 
@@ -19,15 +20,7 @@ def plot_replay(rec: Recording, res: OpenLoopResult, path: Path, title: str) -> 
     """Left: recorded path and final segments (world frame); right: f_c per axis over time."""
     fig, (ax_map, ax_f) = plt.subplots(1, 2, figsize=(11, 4.5))
     ax_map.plot(rec.pose[:, 0], rec.pose[:, 1], color="tab:blue", lw=1.5, label="recorded path")
-    for i, (x1, y1, x2, y2) in enumerate(res.segments):
-        ax_map.plot(
-            [x1, x2],
-            [y1, y2],
-            color="tab:green",
-            lw=3,
-            alpha=0.7,
-            label="segments" if i == 0 else None,
-        )
+    draw_segments(ax_map, res.segments, "segments")
     ax_map.set_aspect("equal", adjustable="datalim")
     ax_map.set_xlabel("x [m]")
     ax_map.set_ylabel("y [m]")
