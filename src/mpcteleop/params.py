@@ -256,6 +256,12 @@ class MapperParams:
     * ``buffer_echoes`` (1024), ``max_segments`` (4096): memory bounds (unexplained echoes
       kept; segments kept, the least confident dropped first).
 
+    Pose-gated point memory (E27; off under ``thesis``): with ``memory_gate_m`` and
+    ``memory_gate_deg`` positive, a sweep taken within both gates of the pose at which the
+    newest stored sweep was first taken refreshes that sweep's beams instead of pushing out
+    the oldest, so the memory holds the last ``n_sample`` *places* rather than the last
+    ``n_sample T_s`` seconds (:class:`mpcteleop.mapping.points.PointMemory`).
+
     Free-space carving (either extractor, E25; off under ``thesis``): with ``carve`` the
     segments handed to the MPC lose every part that the inner cone (half-angle
     ``carve_half_angle_deg``) of a beam of the last ``carve_sweeps`` sweeps saw through,
@@ -263,6 +269,8 @@ class MapperParams:
     """
 
     n_sample: int = 30
+    memory_gate_m: float = 0.0
+    memory_gate_deg: float = 0.0
     n_thr: int = 10
     l_thr_m: float = 0.6
     res_rho_m: float = 0.04
@@ -295,8 +303,9 @@ class MapperParams:
         _choice("extractor", self.extractor, ("thesis", "default"))
         for name in ("fit_tol_m", "max_gap_m", "seed_window_m", "merge_dist_m", "range_std_m"):
             _positive(name, getattr(self, name))
-        for name in ("range_std_per_m", "bearing_std_deg", "min_confidence"):
+        for name in ("range_std_per_m", "bearing_std_deg", "min_confidence", "memory_gate_m"):
             _non_negative(name, getattr(self, name))
+        _non_negative("memory_gate_deg", self.memory_gate_deg)
         if not isinstance(self.carve, bool):
             raise ConfigError(f"carve must be true or false, got {self.carve!r}")
         if not (0.0 < self.carve_half_angle_deg < 90.0):

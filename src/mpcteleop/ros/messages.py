@@ -62,6 +62,10 @@ class Messages:
         self._vector = self.t["geometry_msgs/msg/Vector3"]
         self._wrench = self.t["geometry_msgs/msg/Wrench"]
         self._wrench_stamped = self.t["geometry_msgs/msg/WrenchStamped"]
+        self._point = self.t["geometry_msgs/msg/Point"]
+        self._quaternion = self.t["geometry_msgs/msg/Quaternion"]
+        self._pose = self.t["geometry_msgs/msg/Pose"]
+        self._pose_stamped = self.t["geometry_msgs/msg/PoseStamped"]
         self._no_covariance = np.zeros(36)  # shared: messages are only read once built
 
     def serialize(self, msg: Msg, typename: str) -> memoryview:
@@ -72,32 +76,32 @@ class Messages:
 
     # -- basic pieces ------------------------------------------------------------------
     def time(self, ns: int) -> Msg:
-        return self.t["builtin_interfaces/msg/Time"](
-            sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000
-        )
+        sec, nanosec = divmod(ns, 1_000_000_000)
+        return self._time(sec=sec, nanosec=nanosec)
 
     def header(self, ns: int, frame: str) -> Msg:
-        cls = self.t["std_msgs/msg/Header"]
+        sec, nanosec = divmod(ns, 1_000_000_000)
+        stamp = self._time(sec=sec, nanosec=nanosec)
         if self._ros1:
-            return cls(seq=0, stamp=self.time(ns), frame_id=frame)
-        return cls(stamp=self.time(ns), frame_id=frame)
+            return self._header(seq=0, stamp=stamp, frame_id=frame)
+        return self._header(stamp=stamp, frame_id=frame)
 
     def vector(self, x: float, y: float, z: float = 0.0) -> Msg:
-        return self.t["geometry_msgs/msg/Vector3"](x=x, y=y, z=z)
+        return self._vector(x=x, y=y, z=z)
 
     def point(self, x: float, y: float, z: float = 0.0) -> Msg:
-        return self.t["geometry_msgs/msg/Point"](x=x, y=y, z=z)
+        return self._point(x=x, y=y, z=z)
 
     def yaw(self, theta: float) -> Msg:
         """The quaternion of a rotation by ``theta`` [rad] about z."""
         half = 0.5 * theta
-        return self.t["geometry_msgs/msg/Quaternion"](
-            x=0.0, y=0.0, z=math.sin(half), w=math.cos(half)
-        )
+        return self._quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half))
 
     def pose(self, x: float, y: float, theta: float) -> Msg:
-        return self.t["geometry_msgs/msg/Pose"](
-            position=self.point(x, y), orientation=self.yaw(theta)
+        half = 0.5 * theta
+        return self._pose(
+            position=self._point(x=x, y=y, z=0.0),
+            orientation=self._quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half)),
         )
 
     def color(self, r: float, g: float, b: float, a: float = 1.0) -> Msg:
@@ -139,8 +143,9 @@ class Messages:
         return self._wrench_stamped(header=self.header(ns, frame), wrench=body)
 
     def pose_stamped(self, ns: int, frame: str, pose: Sequence[float]) -> Msg:
-        return self.t["geometry_msgs/msg/PoseStamped"](
-            header=self.header(ns, frame), pose=self.pose(*(float(v) for v in pose[:3]))
+        x, y, th = pose[:3]
+        return self._pose_stamped(
+            header=self.header(ns, frame), pose=self.pose(float(x), float(y), float(th))
         )
 
     def transform(self, ns: int, parent: str, child: str, pose: Sequence[float]) -> Msg:
@@ -182,8 +187,10 @@ class Messages:
         """nav_msgs/Path of (k, 3) poses, one stamped pose per row (rows with NaN dropped)."""
         arr = np.asarray(poses, dtype=float).reshape(-1, 3)
         rows = arr[np.all(np.isfinite(arr), axis=1)].tolist()
+        stamped, header, pose = self._pose_stamped, self.header, self.pose
         return self.t["nav_msgs/msg/Path"](
-            header=self.header(ns, frame), poses=[self.pose_stamped(ns, frame, p) for p in rows]
+            header=header(ns, frame),
+            poses=[stamped(header=header(ns, frame), pose=pose(*p)) for p in rows],
         )
 
     def marker(
@@ -232,7 +239,7 @@ class Messages:
 
     def points(self, xy: FloatArray) -> list[Msg]:
         """(P, 2) [m] as geometry_msgs/Point (z = 0), for markers."""
-        point = self.t["geometry_msgs/msg/Point"]
+        point = self._point
         return [
             point(x=x, y=y, z=0.0) for x, y in np.asarray(xy, dtype=float).reshape(-1, 2).tolist()
         ]

@@ -27,6 +27,7 @@ from ..params import SystemParams
 from ..sim.trace import Trace
 from ..sonar import transducer_poses
 from .bag_writer import BagFormat, BagSink, open_bag
+from .forked_stream import forked_stream
 from .frames import to_base
 from .messages import Messages, Msg
 from .obstacle_timeline import model_timeline
@@ -50,6 +51,7 @@ __all__ = [
 ]
 
 Item = tuple[int, str, Msg]  # (stamp [ns], topic, message)
+Record = tuple[int, str, bytes | memoryview]  # (stamp [ns], topic, serialised message)
 
 
 def _ns(t: np.ndarray) -> np.ndarray:
@@ -210,17 +212,40 @@ def _once(trace: Trace, m: Messages, params: SystemParams) -> Iterator[Item]:
     yield s, "/map_walls", wall_markers(m, s, trace["walls"])
 
 
-def trace_messages(trace: Trace, m: Messages, params: SystemParams) -> Iterator[Item]:
-    """Every message of the exported bag, in stamp order (ties in topic-table order)."""
+def _stamp(item: tuple[int, str, object]) -> int:
+    return item[0]
+
+
+def _sensor_messages(trace: Trace, m: Messages, params: SystemParams) -> Iterator[Item]:
+    """The messages of every topic but the solves', in stamp order."""
     stride = pose_stride(trace.dt_s)
     streams: list[Iterable[Item]] = [
         _once(trace, m, params),
         _ticks(trace, m, stride),
         _hand(trace, m),
         _sonar(trace, m, params),
-        _solves(trace, m, params),
     ]
-    return heapq.merge(*streams, key=lambda item: item[0])
+    return heapq.merge(*streams, key=_stamp)
+
+
+def trace_messages(trace: Trace, m: Messages, params: SystemParams) -> Iterator[Item]:
+    """Every message of the exported bag, in stamp order (ties: the solve topics last)."""
+    return heapq.merge(_sensor_messages(trace, m, params), _solves(trace, m, params), key=_stamp)
+
+
+def _serialized(
+    items: Iterable[Item], m: Messages, types: dict[str, str]
+) -> Iterator[Record]:
+    for s, topic, msg in items:
+        yield s, topic, m.serialize(msg, types[topic])
+
+
+def _solve_records(
+    trace: Trace, m: Messages, params: SystemParams, types: dict[str, str]
+) -> Iterator[Record]:
+    """The solve topics serialised, as bytes (a memoryview does not pickle)."""
+    for s, topic, data in _serialized(_solves(trace, m, params), m, types):
+        yield s, topic, bytes(data)
 
 
 def topic_types(params: SystemParams) -> dict[str, str]:
@@ -244,9 +269,14 @@ def write_trace(
         sink.add_topic(topic, typename)
     sink.set_manifest(json_text({**trace.manifest, **(labels or {})}, indent=None))
     m = sink.messages
+    # The solve topics are built in a forked process while this one builds and writes the
+    # others (:mod:`.forked_stream`); the merge puts them in the order of trace_messages.
+    solves = forked_stream(lambda: _solve_records(trace, m, params, types))
     count = 0
-    for s, topic, msg in trace_messages(trace, m, params):
-        sink.write(topic, s, m.serialize(msg, types[topic]))
+    for s, topic, data in heapq.merge(
+        _serialized(_sensor_messages(trace, m, params), m, types), solves, key=_stamp
+    ):
+        sink.write(topic, s, data)
         count += 1
     return count
 
