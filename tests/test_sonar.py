@@ -19,6 +19,11 @@ def exact(params: SonarParams) -> SonarParams:
     return replace(params, noise_std_m=0.0, dropout_prob=0.0)
 
 
+def specular(params: SonarParams) -> SonarParams:
+    """The exact ring with wall ends silent: the specular model alone."""
+    return replace(exact(params), edge_range_m=0.0)
+
+
 # One transducer on the robot's axis, 0.1 m ahead of the centre, looking forward.
 AXIS_UNIT = ((0.1, 0.0, 0.0),)
 
@@ -131,7 +136,7 @@ def test_specular_miss_follows_the_cone_edge(sign: float) -> None:
 def test_nearest_returning_ray_wins_over_nearer_specular_hits() -> None:
     # A far head-on wall (1.0 m from the transducer) and a near wall that the rays at
     # -15..-5 deg strike first, all at incidences above 60 deg.
-    params = exact(SonarParams(units=AXIS_UNIT, max_incidence_deg=60.0))
+    params = specular(SonarParams(units=AXIS_UNIT, max_incidence_deg=60.0))
     far = [1.1, -2.0, 1.1, 2.0]
 
     def ray_point(beta_deg: float, r: float) -> list[float]:
@@ -146,7 +151,7 @@ def test_nearest_returning_ray_wins_over_nearer_specular_hits() -> None:
 def test_specular_wall_occludes_what_is_behind() -> None:
     # Max incidence 40 deg; a long wall with normal at 65 deg to the axis meets every ray of
     # the +-15 deg cone at 50..80 deg: no echo, and the head-on wall behind stays hidden.
-    params = exact(SonarParams(units=AXIS_UNIT, max_incidence_deg=40.0))
+    params = specular(SonarParams(units=AXIS_UNIT, max_incidence_deg=40.0))
     occluder = wall_through((0.6, 0.0), math.radians(65.0), half_len=3.0)
     behind = [1.5, -3.0, 1.5, 3.0]
     assert sweep_once(params, [0, 0, 0], [behind]).ranges[0] == pytest.approx(1.4)
@@ -303,3 +308,57 @@ def test_noise_std() -> None:
     alpha = 1e-6
     assert stats.chi2.ppf(alpha / 2, n) < statistic < stats.chi2.ppf(1 - alpha / 2, n)
     assert abs(residual.mean()) < 5.0 * sigma / math.sqrt(n)
+
+
+# -- wall ends (edge diffraction) ---------------------------------------------------------
+
+EDGES = exact(SonarParams(units=AXIS_UNIT, edge_range_m=1.0))
+
+
+def _edge_on(end_x: float, end_y: float = 0.0) -> list[list[float]]:
+    """A wall starting at (end_x, end_y) and running straight away along +x: the axis
+    beam meets it edge-on (incidence 90 degrees)."""
+    return [[end_x, end_y, end_x + 3.0, end_y]]
+
+
+def test_a_jamb_met_edge_on_is_silent_as_a_wall_and_heard_as_an_edge() -> None:
+    walls = _edge_on(0.8, 0.05)
+    silent = sweep_once(specular(EDGES), [0.0, 0.0, 0.0], walls)
+    heard = sweep_once(EDGES, [0.0, 0.0, 0.0], walls)
+    assert np.isnan(silent.ranges[0])
+    assert heard.ranges[0] == pytest.approx(math.hypot(0.8 - 0.1, 0.05), abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("end", "pose_theta", "why"),
+    [
+        ((1.2, 0.0), 0.0, "beyond edge_range_m from the transducer"),
+        ((0.6, 0.6), 0.0, "45 degrees off the axis, outside the 15 degree half-cone"),
+        ((0.7, 0.0), math.pi, "behind the transducer"),
+    ],
+)
+def test_an_edge_out_of_range_or_cone_is_not_heard(
+    end: tuple[float, float], pose_theta: float, why: str
+) -> None:
+    out = sweep_once(EDGES, [0.0, 0.0, pose_theta], _edge_on(*end))
+    assert np.isnan(out.ranges[0]), why
+
+
+def test_an_edge_behind_a_wall_is_hidden() -> None:
+    # A wall end at 0.8 m, behind a wall struck at 80 degrees of incidence (silent itself).
+    screen = wall_through((0.5, 0.0), math.radians(80.0), half_len=1.0)  # its ends: far off
+    walls = [*_edge_on(0.8), screen]
+    assert np.isnan(sweep_once(specular(EDGES), [0, 0, 0], [screen]).ranges[0])
+    assert np.isnan(sweep_once(EDGES, [0.0, 0.0, 0.0], walls).ranges[0])
+    assert sweep_once(EDGES, [0.0, 0.0, 0.0], walls[:1]).ranges[0] == pytest.approx(0.7)
+
+
+def test_a_joint_of_a_straight_wall_is_no_edge_but_a_corner_is() -> None:
+    # Two collinear pieces met at (0.8, 0): one straight wall, silent edge-on.
+    straight = [[0.8, 0.0, 2.0, 0.0], [-1.0, 0.0, 0.8, 0.0]]
+    grazed = sweep_once(EDGES, [0.0, -0.05, math.radians(3.0)], straight)
+    assert np.isnan(grazed.ranges[0])
+    # The same joint turned into a corner by bending the second piece by 30 degrees.
+    bend = [0.8, 0.0, 0.8 - math.cos(math.radians(30)), math.sin(math.radians(30))]
+    corner = sweep_once(EDGES, [0.0, -0.05, math.radians(3.0)], [straight[0], bend])
+    assert np.isfinite(corner.ranges[0])

@@ -196,6 +196,13 @@ class SonarParams:
     ``mode`` 'thesis' places an echo at robot centre + range along the beam (4.15); 'sensor'
     places it from the transducer pose. ``schedule`` 'all' fires all 8 every sweep (4.16),
     'sequential' fires one transducer per ``period / 8``.
+
+    ``max_range_m`` is the thesis's (readings beyond are no echo); the rest describes the
+    simulated transducers (:mod:`mpcteleop.sonar`), the world the thesis's hardware sensed,
+    and is the same under every preset: the cone, the rays cast across it, the incidence
+    beyond which a wall reflects the ping away, noise, dropouts, and ``edge_range_m``, the
+    range within which a wall end (a door jamb, a corner) echoes by diffraction whatever
+    the incidence (Kuc and Siegel, 1987; E27).
     """
 
     units: tuple[Vec3, ...] = P3DX_FRONT_SONARS
@@ -205,6 +212,7 @@ class SonarParams:
     max_incidence_deg: float = 60.0
     noise_std_m: float = 0.01
     dropout_prob: float = 0.02
+    edge_range_m: float = 1.0
     mode: Literal["thesis", "sensor"] = "thesis"
     schedule: Literal["all", "sequential"] = "all"
 
@@ -223,6 +231,7 @@ class SonarParams:
             raise ConfigError(f"rays_per_beam must be an integer >= 1, got {self.rays_per_beam!r}")
         _positive("max_incidence_deg", self.max_incidence_deg)
         _non_negative("noise_std_m", self.noise_std_m)
+        _non_negative("edge_range_m", self.edge_range_m)
         if not (0.0 <= self.dropout_prob < 1.0):
             raise ConfigError(f"dropout_prob must be in [0, 1), got {self.dropout_prob!r}")
         _choice("mode", self.mode, ("thesis", "sensor"))
@@ -256,12 +265,6 @@ class MapperParams:
     * ``buffer_echoes`` (1024), ``max_segments`` (4096): memory bounds (unexplained echoes
       kept; segments kept, the least confident dropped first).
 
-    Pose-gated point memory (E27; off under ``thesis``): with ``memory_gate_m`` and
-    ``memory_gate_deg`` positive, a sweep taken within both gates of the pose at which the
-    newest stored sweep was first taken refreshes that sweep's beams instead of pushing out
-    the oldest, so the memory holds the last ``n_sample`` *places* rather than the last
-    ``n_sample T_s`` seconds (:class:`mpcteleop.mapping.points.PointMemory`).
-
     Free-space carving (either extractor, E25; off under ``thesis``): with ``carve`` the
     segments handed to the MPC lose every part that the inner cone (half-angle
     ``carve_half_angle_deg``) of a beam of the last ``carve_sweeps`` sweeps saw through,
@@ -269,8 +272,6 @@ class MapperParams:
     """
 
     n_sample: int = 30
-    memory_gate_m: float = 0.0
-    memory_gate_deg: float = 0.0
     n_thr: int = 10
     l_thr_m: float = 0.6
     res_rho_m: float = 0.04
@@ -303,9 +304,8 @@ class MapperParams:
         _choice("extractor", self.extractor, ("thesis", "default"))
         for name in ("fit_tol_m", "max_gap_m", "seed_window_m", "merge_dist_m", "range_std_m"):
             _positive(name, getattr(self, name))
-        for name in ("range_std_per_m", "bearing_std_deg", "min_confidence", "memory_gate_m"):
+        for name in ("range_std_per_m", "bearing_std_deg", "min_confidence"):
             _non_negative(name, getattr(self, name))
-        _non_negative("memory_gate_deg", self.memory_gate_deg)
         if not isinstance(self.carve, bool):
             raise ConfigError(f"carve must be true or false, got {self.carve!r}")
         if not (0.0 < self.carve_half_angle_deg < 90.0):

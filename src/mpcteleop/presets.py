@@ -71,14 +71,6 @@ def _carve_free_space(p: SystemParams) -> SystemParams:
     return replace(p, mapper=replace(p.mapper, carve=True))
 
 
-MEMORY_GATE = (0.05, 5.0)  # [m], [deg]: a sweep's travel at 0.25 m/s, 25 deg/s (E27)
-
-
-def _pose_gated_memory(p: SystemParams) -> SystemParams:
-    gate_m, gate_deg = MEMORY_GATE
-    return replace(p, mapper=replace(p.mapper, memory_gate_m=gate_m, memory_gate_deg=gate_deg))
-
-
 def _fast_resolve(p: SystemParams) -> SystemParams:
     return replace(p, sim=replace(p.sim, solve_period_ticks=20))
 
@@ -137,14 +129,6 @@ LEVERS: tuple[Lever, ...] = (
         "inner cone of each echoing beam clears what it saw through (Moravec and Elfes, "
         "1985) from the segments the MPC is handed",
         _carve_free_space,
-    ),
-    Lever(
-        "pose-gated-memory",
-        "E27: the point memory (4.17) forgets by time, so a robot held still beside a door "
-        "jamb it can only see edge-on (no echo) forgets the jamb after n_sample T_s = 6 s "
-        "and is pushed into it; sweeps taken within 5 cm and 5 degrees of the newest stored "
-        "one refresh it instead, so the memory keeps the last 30 places looked from",
-        _pose_gated_memory,
     ),
 )
 

@@ -16,6 +16,13 @@ obliquely by the nearer rays never hides a wall that another ray of the cone fac
 reported range is that distance from the transducer, whatever ray produced it: the reading
 carries the sonar's angular uncertainty, and (4.15) places it on the beam axis.
 
+Wall ends echo too (edge diffraction, Kuc and Siegel, 1987): a wall end within
+``edge_range_m`` of the transducer, inside its cone and in line of sight, returns an echo
+at its distance, whatever the incidence of the wall. A wall end is an end point that does
+not continue in a collinear wall (a free end, a door jamb, a corner of either kind); without
+it a jamb met edge-on is invisible, which real transducers are not at short range. Edges
+echo far more weakly than walls met head-on, hence the shorter range; 0 turns them off.
+
 Gaussian noise of ``noise_std_m`` is added to the range (clipped at 0); a reading beyond
 ``max_range_m`` after the noise is "no echo", as the thesis discards such readings; each
 fired transducer independently loses its reading with probability ``dropout_prob``. No echo
@@ -150,13 +157,14 @@ class SonarRing:
     index order, so the caller calls it N times as often for the same full-ring rate.
     """
 
-    __slots__ = ("_cast_range", "_cos_max", "_offsets", "_params", "_reach", "_units")
+    __slots__ = ("_cast_range", "_cos_max", "_half", "_offsets", "_params", "_reach", "_units")
 
     def __init__(self, params: SonarParams) -> None:
         self._params = params
         self._units = transducer_poses(params.units)
         self._units.setflags(write=False)
         half = math.radians(params.beam_width_deg) / 2.0
+        self._half = half
         n_rays = params.rays_per_beam
         self._offsets = np.linspace(-half, half, n_rays) if n_rays > 1 else np.zeros(1)
         self._cos_max = math.cos(math.radians(params.max_incidence_deg))
@@ -253,4 +261,71 @@ class SonarRing:
         # Specular miss: incidence >= max_incidence, i.e. |cos| <= cos(max); NaN (no hit) too.
         returns = cos_incidence > self._cos_max
         per_ray = np.where(returns, hit_range, np.inf).reshape(-1, n_rays)
-        return np.asarray(per_ray.min(axis=1))
+        ranges = np.asarray(per_ray.min(axis=1))
+        if self._params.edge_range_m > 0.0:
+            axes = theta + u[:, 2]
+            edges = _edge_ranges(
+                np.stack([origin_x, origin_y], axis=1), axes, near, self._params, self._half
+            )
+            ranges = np.minimum(ranges, edges)
+        return ranges
+
+
+_SAME_POINT_M = 1e-6  # end points closer than this are one joint
+_COLLINEAR_SIN = math.sin(math.radians(5.0))  # a joint this straight is no edge
+_OCCLUSION_TOL_M = 1e-6  # a wall crossed this far short of an edge hides it
+
+
+def wall_ends(walls: FloatArray) -> FloatArray:
+    """The end points of ``walls`` (M, 4) [m] that are edges, (K, 2) [m].
+
+    An end point where another wall continues in nearly the same direction (within 5
+    degrees) is a joint of one straight wall, not an edge; every other end point is (free
+    ends, convex and concave corners). Points shared by several walls appear once.
+    """
+    w = np.asarray(walls, dtype=float).reshape(-1, 4)
+    if w.shape[0] == 0:
+        return np.zeros((0, 2))
+    ends = np.vstack((w[:, :2], w[:, 2:]))  # (2M, 2): starts, then finishes
+    d = w[:, 2:] - w[:, :2]
+    unit = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
+    direction = np.vstack((unit, unit))  # of the wall each end belongs to
+    gap = np.hypot(*(ends[:, None, :] - ends[None, :, :]).transpose(2, 0, 1))
+    joined = gap < _SAME_POINT_M
+    sin = np.abs(
+        direction[:, None, 0] * direction[None, :, 1]
+        - direction[:, None, 1] * direction[None, :, 0]
+    )
+    owner = np.tile(np.arange(w.shape[0]), 2)
+    other_wall = owner[:, None] != owner[None, :]
+    continues = np.any(joined & other_wall & (sin < _COLLINEAR_SIN), axis=1)
+    first = ~np.any(np.triu(joined, 1).T, axis=1)  # the first of each group of shared ends
+    return ends[~continues & first]
+
+
+def _edge_ranges(
+    origins: FloatArray, axes: FloatArray, walls: FloatArray, params: SonarParams, half: float
+) -> FloatArray:
+    """Range of the nearest wall end each beam hears [m], ``inf`` for none: (F,).
+
+    A wall end echoes within ``edge_range_m`` when it lies inside the cone (half-angle
+    ``half`` [rad] about the axis ``axes`` [rad]) and no wall crosses the line to it.
+    """
+    out = np.full(origins.shape[0], np.inf)
+    ends = wall_ends(walls)
+    if ends.shape[0] == 0:
+        return out
+    rel = ends[None, :, :] - origins[:, None, :]  # (F, K, 2)
+    dist = np.hypot(rel[..., 0], rel[..., 1])
+    off_axis = np.abs(
+        np.remainder(np.arctan2(rel[..., 1], rel[..., 0]) - axes[:, None] + np.pi, 2 * np.pi)
+        - np.pi
+    )
+    beam, end = np.nonzero((dist <= params.edge_range_m) & (off_axis <= half) & (dist > 0.0))
+    if beam.size == 0:
+        return out
+    bearing = np.arctan2(rel[beam, end, 1], rel[beam, end, 0])
+    hit, _ = ray_cast(origins[beam], bearing, walls, params.edge_range_m)
+    seen = hit >= dist[beam, end] - _OCCLUSION_TOL_M
+    np.minimum.at(out, beam[seen], dist[beam, end][seen])
+    return out

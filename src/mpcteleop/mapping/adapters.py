@@ -34,7 +34,7 @@ class ObstacleModelAdapter(Protocol):
 
 
 class PointsModel:
-    """The point memory (4.17) of the last ``n_sample`` sweeps (pose-gated: E27)."""
+    """The point memory (4.17) of the last ``n_sample`` sweeps."""
 
     def __init__(self, params: SystemParams) -> None:
         self.memory = PointMemory(params.mapper, n_beams=len(params.sonar.units))
@@ -43,7 +43,7 @@ class PointsModel:
         return None  # plain numpy: nothing compiled
 
     def push(self, sweep_points: FloatArray, pose: FloatArray | None = None) -> None:
-        self.memory.push(sweep_points, pose)
+        self.memory.push(sweep_points)
 
     def points(self) -> FloatArray:
         return self.memory.points()
