@@ -300,7 +300,8 @@ def wall_ends(walls: FloatArray) -> FloatArray:
     other_wall = owner[:, None] != owner[None, :]
     continues = np.any(joined & other_wall & (sin < _COLLINEAR_SIN), axis=1)
     first = ~np.any(np.triu(joined, 1).T, axis=1)  # the first of each group of shared ends
-    return ends[~continues & first]
+    edges: FloatArray = ends[~continues & first]
+    return edges
 
 
 def _edge_ranges(
