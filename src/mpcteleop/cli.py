@@ -162,10 +162,14 @@ def _build_parser() -> argparse.ArgumentParser:
     where.add_argument("--scenario", help="a built-in scenario (see `mpcteleop scenarios`)")
     where.add_argument("--world", help="a world file: .yaml/.yml/.json or a MobileSim .map")
     sim.add_argument("--start", type=start_pose, help="start pose X,Y,THETA_DEG [m, m, deg]")
-    sim.add_argument("--assist", default="none", choices=sorted(ASSISTS))
+    sim.add_argument(
+        "--assist", default="none", choices=sorted(ASSISTS), help="assistance method (default none)"
+    )
     sim.add_argument("--operator", default="path", help="path | careless | replay:FILE.csv")
     sim.add_argument("--duration", type=finite_float, help="simulated time [s] (scenario default)")
-    sim.add_argument("--seed", type=non_negative_int, default=0)
+    sim.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seeds sonar noise and faults (default 0)"
+    )
     sim.add_argument("--out", default="out/run", help="output folder (default out/run)")
     add_force_option(sim, "run folder at --out")
     add_params_options(sim)
@@ -177,7 +181,9 @@ def _build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default="out/reproduce", help="output folder")
     add_force_option(rep, "report folder at --out")
     rep.add_argument("--quick", action="store_true", help="shorter runs (for CI)")
-    rep.add_argument("--seed", type=non_negative_int, default=1)
+    rep.add_argument(
+        "--seed", type=non_negative_int, default=1, help="seed of every experiment (default 1)"
+    )
     add_params_options(rep, default="thesis")  # reproduce is the thesis, by definition
     rep.add_argument("--quiet", action="store_true", help="no progress bars")
     rep.set_defaults(func=_cmd_reproduce)

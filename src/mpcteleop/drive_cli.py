@@ -39,6 +39,7 @@ def _port(text: str) -> int:
 
 
 def add_drive_parser(sub: Any) -> argparse.ArgumentParser:
+    """Add the ``drive`` command to the subparsers ``sub``; returns its parser."""
     from .avoidance.registry import ASSISTS
 
     p: argparse.ArgumentParser = sub.add_parser(
@@ -48,7 +49,12 @@ def add_drive_parser(sub: Any) -> argparse.ArgumentParser:
     where.add_argument("--scenario", help="a built-in scenario (default corridor)")
     where.add_argument("--world", help="a world file: .yaml/.yml/.json or a MobileSim .map")
     p.add_argument("--start", type=_start_deg, help="start pose X,Y,THETA_DEG [m, m, deg]")
-    p.add_argument("--assist", default="mpc-lines", choices=sorted(ASSISTS))
+    p.add_argument(
+        "--assist",
+        default="mpc-lines",
+        choices=sorted(ASSISTS),
+        help="assistance at the start; the page can switch it (default mpc-lines)",
+    )
     add_params_options(p)
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     p.add_argument("--port", type=_port, default=8765, help="port (default 8765; 0: any free)")
@@ -85,6 +91,11 @@ def _bind(host: str, port: int) -> socket.socket:
 
 
 def run_drive(args: argparse.Namespace) -> int:
+    """Run ``mpcteleop drive``: serve the cockpit until Ctrl-C, then stop the simulation.
+
+    Returns 0. Bad input (a world file, a scenario, an address, a missing extra) raises a
+    :class:`~mpcteleop.errors.MpcteleopError` (exit code 2) before anything is served.
+    """
     try:
         import uvicorn
 

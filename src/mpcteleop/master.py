@@ -48,6 +48,8 @@ class Master:
         self._decay = math.exp(-params.velocity_gain_1_s * dt_s)
 
     def initial_state(self, offset: FloatArray) -> MasterState:
+        """The handle at rest at the workspace centre, clutch released, with indexing ``offset``
+        (3,) [m, m, rad]: the master pose X_m starts at ``offset``."""
         return MasterState(x=np.zeros(3), xd=np.zeros(3), offset=np.asarray(offset, dtype=float))
 
     def pose(self, state: MasterState) -> FloatArray:

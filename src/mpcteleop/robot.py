@@ -110,6 +110,7 @@ class Robot:
         )
 
     def initial_state(self, pose: FloatArray) -> RobotState:
+        """The robot at rest at ``pose`` (3,) (x [m], y [m], theta [rad]), out of contact."""
         return RobotState(pose=np.asarray(pose, dtype=float).copy(), xd=np.zeros(3))
 
     def warmup(self) -> None:

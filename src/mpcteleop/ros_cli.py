@@ -89,7 +89,12 @@ def add_export_parser(sub: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written by simulate --out")
     p.add_argument("out", metavar="OUT", help="the bag: a folder (rosbag2) or a file (ros1)")
-    p.add_argument("--format", choices=_FORMATS, default="rosbag2-mcap")
+    p.add_argument(
+        "--format",
+        choices=_FORMATS,
+        default="rosbag2-mcap",
+        help="bag format (default rosbag2-mcap)",
+    )
     add_force_option(p, "bag at OUT")
     p.set_defaults(func=_export)
     return p
@@ -103,7 +108,12 @@ def add_replay_parser(sub: Any) -> argparse.ArgumentParser:
         "replay", help="run the mapper and the assistance open loop over a recorded robot bag"
     )
     p.add_argument("bag", metavar="BAG", help="a ROS 1 .bag file or a rosbag2 folder")
-    p.add_argument("--assist", default="mpc-lines", choices=sorted(ASSISTS))
+    p.add_argument(
+        "--assist",
+        default="mpc-lines",
+        choices=sorted(ASSISTS),
+        help="assistance run over the bag (default mpc-lines)",
+    )
     p.add_argument("--sonar-topic", default="/RosAria/sonar", help="PointCloud or PointCloud2")
     p.add_argument("--pose-topic", default="/RosAria/pose", help="nav_msgs/Odometry")
     p.add_argument("--force-topic", help="WrenchStamped hand force (default: from cmd_vel)")

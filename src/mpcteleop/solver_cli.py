@@ -47,7 +47,9 @@ def add_bench_solver_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--solvers", default="sqp,slsqp", help="the last one is the reference")
     p.add_argument("--episodes", type=positive_int, default=20, help="episodes per synthetic set")
     p.add_argument("--steps", type=positive_int, default=8, help="consecutive solves per episode")
-    p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed of the synthetic sets (default 0)"
+    )
     p.add_argument("--json", type=Path, help="write the results to this file")
     add_force_option(p, "file at --json")
     add_params_options(p)

@@ -368,6 +368,7 @@ class TeleopState:
 
     @classmethod
     def zero(cls) -> TeleopState:
+        """All filter states of (3.15) at zero: the controller at rest."""
         return cls(filt=np.zeros((3, 3)))
 
 

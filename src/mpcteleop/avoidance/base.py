@@ -115,12 +115,15 @@ class NoAssistance:
     obstacles: ObstacleModel = "none"
 
     def reset(self) -> None:
+        """Nothing to forget: the plain teleoperation keeps no state."""
         return None
 
     def warmup(self) -> None:
+        """Nothing to compile."""
         return None  # nothing compiled
 
     def step(self, obs: Observation) -> AssistCommand:
+        """c_d = 0 (3.6) with status INACTIVE, whatever ``obs`` holds."""
         return AssistCommand(c_d=np.zeros(3))
 
 

@@ -152,9 +152,11 @@ class CbfFilter:
         )
 
     def reset(self) -> None:
+        """Nothing to forget: each step is a one-step QP on the observation alone."""
         return None
 
     def warmup(self) -> None:
+        """Nothing to compile: the filter is plain numpy."""
         return None  # plain numpy: nothing compiled
 
     def constraints(self, obs: Observation, u_m_s: float) -> tuple[FloatArray, FloatArray]:

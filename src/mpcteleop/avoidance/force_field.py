@@ -153,9 +153,11 @@ class ForceField:
         )
 
     def reset(self) -> None:
+        """Nothing to forget: the field depends on the observation alone."""
         return None
 
     def warmup(self) -> None:
+        """Nothing to compile: the field is plain numpy."""
         return None  # plain numpy: nothing compiled
 
     def step(self, obs: Observation) -> AssistCommand:

@@ -110,6 +110,7 @@ class MpcProblem:
 
     @property
     def k(self) -> int:
+        """Horizon length k of (4.23): the number of steps of the forecast ``f_hat``."""
         return int(self.f_hat.shape[0])
 
 

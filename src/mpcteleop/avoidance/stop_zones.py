@@ -237,9 +237,11 @@ class StopZones:
         )
 
     def reset(self) -> None:
+        """Nothing to forget: the zones depend on the observation alone."""
         return None
 
     def warmup(self) -> None:
+        """Nothing to compile: the zones are plain numpy."""
         return None  # plain numpy: nothing compiled
 
     def scale(self, obs: Observation, u_m_s: float) -> tuple[float, int]:

@@ -48,17 +48,21 @@ T = TypeVar("T")
 class ResultFuture(Protocol):
     """What the sweep needs of a future."""
 
-    def result(self) -> Any: ...
+    def result(self) -> Any:
+        """The task's return value (waiting for the task if need be); re-raises the task's error."""
 
 
 class Executor(Protocol):
     """Submit tasks, collect them as they complete, close."""
 
-    def submit(self, fn: Callable[[T], Any], arg: T) -> ResultFuture: ...
+    def submit(self, fn: Callable[[T], Any], arg: T) -> ResultFuture:
+        """Schedule ``fn(arg)`` and return its future at once."""
 
-    def as_completed(self, futures: Iterable[ResultFuture]) -> Iterator[ResultFuture]: ...
+    def as_completed(self, futures: Iterable[ResultFuture]) -> Iterator[ResultFuture]:
+        """Yield ``futures`` as they finish, in any order; a failed one raises in ``result``."""
 
-    def close(self) -> None: ...
+    def close(self) -> None:
+        """Release the workers; tasks not yet started may be cancelled."""
 
     def __enter__(self) -> Executor: ...
 
@@ -111,9 +115,11 @@ class InlineExecutor(_ContextMixin):
     """Runs the tasks one after the other in this process, in submission order."""
 
     def submit(self, fn: Callable[[T], Any], arg: T) -> ResultFuture:
+        """A lazy future: ``fn(arg)`` runs in this process when its result is first asked for."""
         return _LazyFuture(fn, arg)
 
     def as_completed(self, futures: Iterable[ResultFuture]) -> Iterator[ResultFuture]:
+        """Run each task in turn, in the order given, and yield it; errors wait in ``result``."""
         for f in futures:
             with contextlib.suppress(Exception):  # the caller sees it through result()
                 f.result()
@@ -174,12 +180,15 @@ class ProcessPoolExecutor(_ContextMixin):
         self._previous_sigterm: Any = None
 
     def submit(self, fn: Callable[[T], Any], arg: T) -> ResultFuture:
+        """Queue ``fn(arg)`` on the pool (both must pickle: the workers are spawned)."""
         return self._pool.submit(fn, arg)
 
     def as_completed(self, futures: Iterable[ResultFuture]) -> Iterator[ResultFuture]:
+        """Yield ``futures`` as the workers finish them (``concurrent.futures.as_completed``)."""
         return cf.as_completed(list(futures))  # type: ignore[arg-type]
 
     def close(self) -> None:
+        """Cancel the queued tasks, wait for the running ones, and end the workers."""
         self._pool.shutdown(wait=True, cancel_futures=True)
 
     def terminate(self) -> None:
@@ -237,11 +246,13 @@ class DaskExecutor(_ContextMixin):
         self._client: Any = self._distributed.Client(address, set_as_default=False)
 
     def submit(self, fn: Callable[[T], Any], arg: T) -> ResultFuture:
+        """Send ``fn(arg)`` to the cluster, as a run of its own (never merged with an equal one)."""
         # pure=False: two identical submissions are two runs, never merged by key.
         future: ResultFuture = self._client.submit(fn, arg, pure=False)
         return future
 
     def as_completed(self, futures: Iterable[ResultFuture]) -> Iterator[ResultFuture]:
+        """Yield ``futures`` as the cluster finishes them; a failed one raises in ``result``."""
         # The client is not the process-wide default, so as_completed gets its event loop.
         done = self._distributed.as_completed(
             list(futures), loop=self._client.loop, raise_errors=False
@@ -249,6 +260,7 @@ class DaskExecutor(_ContextMixin):
         return iter(done)
 
     def close(self) -> None:
+        """Close the client; the cluster itself is left running."""
         self._client.close()
 
 

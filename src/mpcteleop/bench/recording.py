@@ -28,10 +28,12 @@ class RecordingAssistance:
         self._current: list[Observation] = []
 
     def reset(self) -> None:
+        """Close the episode in progress (kept in ``episodes``) and reset ``inner``."""
         self._close()
         self.inner.reset()
 
     def warmup(self) -> None:
+        """Warm up ``inner``."""
         self.inner.warmup()
 
     def _close(self) -> None:
@@ -40,6 +42,8 @@ class RecordingAssistance:
         self._current = []
 
     def step(self, obs: Observation) -> AssistCommand:
+        """The command of ``inner``; ``obs`` joins the current episode when obstacles constrained
+        the problem, and a solve without any closes the episode."""
         cmd = self.inner.step(obs)
         if cmd.active_constraints > 0:
             self._current.append(obs)

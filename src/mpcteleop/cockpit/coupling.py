@@ -149,9 +149,12 @@ class CouplingOperator:
             return None if self._input is None else self._input.cursor
 
     def warmup(self) -> None:
+        """Nothing to compile: the coupling is plain Python."""
         return None  # nothing compiled
 
     def step(self, view: OperatorView) -> OperatorAction:
+        """The coupling force on the handle at ``view``; zero force with the clutch held while
+        the driver holds the clutch or the input is stale, hidden or absent (the robot held)."""
         with self._lock:
             inp = self._input
         now = self._clock()

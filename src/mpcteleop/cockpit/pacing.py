@@ -62,6 +62,7 @@ class Pacer:
         return max(0.0, self._t0 + self._done * self.tick_s - self._clock())
 
     def pause(self) -> None:
+        """Stop the clock: :meth:`due` gives 0 until :meth:`resume` (pausing again does nothing)."""
         if self._paused_at is None:
             self._paused_at = self._clock()
 
@@ -74,6 +75,7 @@ class Pacer:
 
     @property
     def paused(self) -> bool:
+        """Whether the pacer is between :meth:`pause` and :meth:`resume`."""
         return self._paused_at is not None
 
     def realtime_factor(self) -> float:

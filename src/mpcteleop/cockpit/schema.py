@@ -42,6 +42,16 @@ _MAX_SEQ = 2**53  # integers JavaScript counts exactly
 
 @dataclass(frozen=True, slots=True)
 class InputMessage:
+    """An ``input`` message: the driver's cursor, validated.
+
+    Attributes
+    ----------
+    seq : the driver's message number, in [0, 2^53) (frames echo it as ``ack``)
+    cursor : (x [m], y [m], theta [rad]) about the workspace centre, within the half-range
+    clutch : whether the driver holds the clutch (indexing)
+    hidden : whether the page's tab is hidden (the input then counts as stale)
+    """
+
     seq: int
     cursor: tuple[float, float, float]
     clutch: bool
@@ -50,11 +60,15 @@ class InputMessage:
 
 @dataclass(frozen=True, slots=True)
 class ControlMessage:
+    """A ``control`` message; ``action`` is one of :data:`CONTROL_ACTIONS`."""
+
     action: str
 
 
 @dataclass(frozen=True, slots=True)
 class ConfigMessage:
+    """A ``config`` message: the world and/or the assistance to switch to (None: keep it)."""
+
     world: str | None
     assist: str | None
 

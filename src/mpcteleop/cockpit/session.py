@@ -63,6 +63,7 @@ class WorldChoice:
     start_deg: tuple[float, float, float] | None = None
 
     def spec(self) -> RunSpec:
+        """The run spec of this world, its start pose converted to radians."""
         start = None
         if self.start_deg is not None:
             x, y, th = self.start_deg
@@ -94,8 +95,11 @@ class DriveSetup:
 class LiveSink(Protocol):
     """A second viewer of the drive (the Foxglove view of ``drive --foxglove``)."""
 
-    def show_world(self, walls: FloatArray) -> None: ...
-    def observe(self, frame: Snapshot) -> None: ...
+    def show_world(self, walls: FloatArray) -> None:
+        """A new run in the world of ``walls`` (M, 4) [m]: after a reset or a world switch."""
+
+    def observe(self, frame: Snapshot) -> None:
+        """Show one snapshot of the run (every :data:`LIVE_TICKS` ticks: 50 Hz)."""
 
 
 class DriveSession:
@@ -127,6 +131,7 @@ class DriveSession:
         self._thread.start()
 
     def stop(self) -> None:
+        """End the simulation thread (waits up to 5 s); a recording in progress is not written."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
@@ -141,6 +146,8 @@ class DriveSession:
         return self._world_text
 
     def hello(self, role: str) -> dict[str, Any]:
+        """The ``hello`` message for a page that connected as ``role`` ('driver' or 'viewer'):
+        the worlds and assistances it may choose, and the coupling's gains."""
         g = self.operator.gains
         return {
             "type": "hello",

@@ -24,13 +24,21 @@ __all__ = ["ObstacleModelAdapter", "PointsModel", "SegmentsModel", "make_obstacl
 
 
 class ObstacleModelAdapter(Protocol):
+    """What the loop needs of an obstacle model: push each sweep, read points or segments."""
+
     def warmup(self) -> None:
         """Compile (or load) the kernels of :meth:`push`; the loop calls it before its clock
         starts."""
 
-    def push(self, sweep_points: FloatArray, pose: FloatArray | None = None) -> None: ...
-    def points(self) -> FloatArray: ...
-    def segments(self) -> FloatArray: ...
+    def push(self, sweep_points: FloatArray, pose: FloatArray | None = None) -> None:
+        """Feed one sweep: (n_units, 2) world points [m], NaN rows for no echo; ``pose`` (3,)
+        [m, m, rad] the robot pose at the sweep, if known."""
+
+    def points(self) -> FloatArray:
+        """(P, 2) obstacle points [m] for a point-based assistance; empty if the model has none."""
+
+    def segments(self) -> FloatArray:
+        """(S, 4) obstacle segments ``x1, y1, x2, y2`` [m]; empty if the model has none."""
 
 
 class PointsModel:
@@ -40,15 +48,19 @@ class PointsModel:
         self.memory = PointMemory(params.mapper, n_beams=len(params.sonar.units))
 
     def warmup(self) -> None:
+        """Nothing to compile: the point memory is plain numpy."""
         return None  # plain numpy: nothing compiled
 
     def push(self, sweep_points: FloatArray, pose: FloatArray | None = None) -> None:
+        """Store the sweep in the point memory (4.17), pose-gated when ``pose`` is given (E27)."""
         self.memory.push(sweep_points, pose)
 
     def points(self) -> FloatArray:
+        """(P, 2) finite points of the stored sweeps [m], oldest first (4.17)."""
         return self.memory.points()
 
     def segments(self) -> FloatArray:
+        """Always empty, (0, 4): the point memory has no segments."""
         return np.zeros((0, 4))
 
 
@@ -89,6 +101,7 @@ class SegmentsModel:
         self._handed: FloatArray | None = None  # the carved segments of the last sweep
 
     def warmup(self) -> None:
+        """Compile (or load) the kernels of the chosen extractor."""
         self.mapper.warmup()
 
     def push(self, sweep_points: FloatArray, pose: FloatArray | None = None) -> None:
@@ -110,6 +123,7 @@ class SegmentsModel:
             self.mapper.add_points(pts[finite], origins)
 
     def points(self) -> FloatArray:
+        """Always empty, (0, 2): the segment models hand out segments only."""
         return np.zeros((0, 2))
 
     def segments(self) -> FloatArray:

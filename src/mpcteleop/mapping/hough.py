@@ -116,6 +116,8 @@ class HoughState:
 
     @classmethod
     def empty(cls, table_size: int) -> HoughState:
+        """A state with no cells, segments or grid entries, and ``table_size`` slots (a power of
+        two) in the cell hash table."""
         return cls(
             cnt=np.zeros(_g.N_COUNTERS, np.int64),
             cint=_empty_cells(table_size),

@@ -29,6 +29,15 @@ EVENT_KINDS: dict[str, str] = {
 
 @dataclass(frozen=True)
 class ThesisEvent:
+    """An event the thesis reports in one of its experiments, to compare with the detected ones.
+
+    Attributes
+    ----------
+    kind : 'push-back' or 'negative torque' (see :data:`EVENT_KINDS`)
+    t_s : when the thesis reports it [s]
+    figure : the figure that shows it
+    """
+
     kind: EventKind
     t_s: float  # when the thesis reports it [s]
     figure: str  # where
@@ -36,6 +45,16 @@ class ThesisEvent:
 
 @dataclass(frozen=True)
 class Episode:
+    """A stretch of a trace where one event condition held (see :data:`EVENT_KINDS`).
+
+    Attributes
+    ----------
+    kind : 'push-back' or 'negative torque'
+    start_s, end_s : times of its first and last tick [s]
+    peak : largest planar |f_c| [N] of a push-back; most negative f_c torque [N m] of a
+        negative-torque episode
+    """
+
     kind: EventKind
     start_s: float
     end_s: float

@@ -51,6 +51,8 @@ def mark_events(ax: Axes, times: Sequence[float]) -> None:
 
 
 def trajectory_figure(assisted: Trace, unassisted: Trace | None, path: Path, title: str) -> Path:
+    """Figs 6.2, 6.7, 6.12: the world, sonar points, segments, path and f_c arrows of the
+    assisted run, with the unassisted trajectory and its contacts; saved as ``path``, returned."""
     fig, ax = plt.subplots(figsize=(8, 6.5))
     draw_world(ax, assisted, arrows=True)
     if unassisted is not None:
@@ -96,6 +98,8 @@ def _per_axis(
 
 
 def forces_figure(trace: Trace, path: Path, title: str, events: Sequence[float] = ()) -> Path:
+    """Figs 6.3, 6.8, 6.13: hand force f_m and felt force f_c per axis [N, N, N m] over time,
+    the thesis's ``events`` [s] marked; saved as ``path``, returned."""
     return _per_axis(
         path,
         title,
@@ -108,6 +112,8 @@ def forces_figure(trace: Trace, path: Path, title: str, events: Sequence[float] 
 
 
 def cos_nu_figure(trace: Trace, path: Path, title: str, events: Sequence[float] = ()) -> Path:
+    """Figs 6.4, 6.9, 6.14: cos nu (4.19) between f_c and f_m over time, highlighted where
+    |f_c| exceeds ``FORCE_ACTIVE_N``, the thesis's ``events`` [s] marked; saved as ``path``."""
     t = trace["t"]
     c = cos_nu(trace["f_c"], trace["f_m"])
     active = np.linalg.norm(trace["f_c"], axis=1) > FORCE_ACTIVE_N
@@ -132,6 +138,8 @@ def cos_nu_figure(trace: Trace, path: Path, title: str, events: Sequence[float] 
 
 
 def tracking_figure(trace: Trace, path: Path, title: str, events: Sequence[float] = ()) -> Path:
+    """Figs 6.5, 6.10, 6.15: slave pose X_s against the scaled master pose k_p X_m per axis
+    [m, m, rad], the thesis's ``events`` [s] marked; saved as ``path``, returned."""
     kp = np.asarray(trace.manifest["params"]["teleop"]["scaling"])
     return _per_axis(
         path,
@@ -164,6 +172,8 @@ def prediction_pairs(trace: Trace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def prediction_figure(trace: Trace, path: Path, title: str) -> Path:
+    """Fig 6.11: the MPC's k-step-ahead predicted position against the position k T_s later,
+    per axis [m] (:func:`prediction_pairs`); saved as ``path``, returned."""
     t, predicted, actual = prediction_pairs(trace)
     return _per_axis(
         path,

@@ -324,6 +324,7 @@ def simulate_map_runs(
 
 
 def asdict_scores(ls: Any) -> dict[str, Any]:
+    """The fields of a slotted score record (as :func:`length_scores` returns) as a dict."""
     return {f: getattr(ls, f) for f in ls.__slots__}
 
 

@@ -63,6 +63,7 @@ class BagSink:
 
     @property
     def is_ros1(self) -> bool:
+        """Whether the bag is a ROS 1 bag (else rosbag2)."""
         return isinstance(self._writer, Ros1Writer)
 
     def add_topic(

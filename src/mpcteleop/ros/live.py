@@ -163,6 +163,7 @@ class LiveView:
 
     @property
     def address(self) -> str:
+        """``HOST:PORT`` the Foxglove server listens on (the bound port, also for port 0)."""
         return f"{self.host}:{self.port}"
 
     def _static(self, ns: int) -> None:

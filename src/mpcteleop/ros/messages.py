@@ -76,10 +76,12 @@ class Messages:
 
     # -- basic pieces ------------------------------------------------------------------
     def time(self, ns: int) -> Msg:
+        """builtin_interfaces/Time of a stamp ``ns`` [ns]."""
         sec, nanosec = divmod(ns, 1_000_000_000)
         return self._time(sec=sec, nanosec=nanosec)
 
     def header(self, ns: int, frame: str) -> Msg:
+        """std_msgs/Header stamped ``ns`` [ns] in ``frame`` (``seq`` 0 in ROS 1)."""
         sec, nanosec = divmod(ns, 1_000_000_000)
         stamp = self._time(sec=sec, nanosec=nanosec)
         if self._ros1:
@@ -87,9 +89,11 @@ class Messages:
         return self._header(stamp=stamp, frame_id=frame)
 
     def vector(self, x: float, y: float, z: float = 0.0) -> Msg:
+        """geometry_msgs/Vector3 (x, y, z)."""
         return self._vector(x=x, y=y, z=z)
 
     def point(self, x: float, y: float, z: float = 0.0) -> Msg:
+        """geometry_msgs/Point (x, y, z) [m]."""
         return self._point(x=x, y=y, z=z)
 
     def yaw(self, theta: float) -> Msg:
@@ -98,6 +102,7 @@ class Messages:
         return self._quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half))
 
     def pose(self, x: float, y: float, theta: float) -> Msg:
+        """geometry_msgs/Pose of a planar pose (x [m], y [m], theta [rad]): z = 0, yaw theta."""
         half = 0.5 * theta
         return self._pose(
             position=self._point(x=x, y=y, z=0.0),
@@ -105,6 +110,7 @@ class Messages:
         )
 
     def color(self, r: float, g: float, b: float, a: float = 1.0) -> Msg:
+        """std_msgs/ColorRGBA, each channel in [0, 1]."""
         return self.t["std_msgs/msg/ColorRGBA"](r=r, g=g, b=b, a=a)
 
     # -- the topics --------------------------------------------------------------------
@@ -143,12 +149,15 @@ class Messages:
         return self._wrench_stamped(header=self.header(ns, frame), wrench=body)
 
     def pose_stamped(self, ns: int, frame: str, pose: Sequence[float]) -> Msg:
+        """geometry_msgs/PoseStamped of the planar ``pose[:3]`` (x [m], y [m], theta [rad])."""
         x, y, th = pose[:3]
         return self._pose_stamped(
             header=self.header(ns, frame), pose=self.pose(float(x), float(y), float(th))
         )
 
     def transform(self, ns: int, parent: str, child: str, pose: Sequence[float]) -> Msg:
+        """geometry_msgs/TransformStamped placing ``child`` at the planar ``pose`` (x [m], y [m],
+        theta [rad]) in ``parent``."""
         x, y, th = (float(v) for v in pose)
         tf = self.t["geometry_msgs/msg/Transform"](
             translation=self.vector(x, y), rotation=self.yaw(th)
@@ -158,6 +167,7 @@ class Messages:
         )
 
     def tf(self, transforms: list[Msg]) -> Msg:
+        """tf2_msgs/TFMessage of ``transforms`` (TransformStamped messages)."""
         return self.t["tf2_msgs/msg/TFMessage"](transforms=transforms)
 
     def point_cloud(self, ns: int, frame: str, xy: FloatArray) -> Msg:
@@ -245,11 +255,14 @@ class Messages:
         ]
 
     def marker_array(self, markers: list[Msg]) -> Msg:
+        """visualization_msgs/MarkerArray of ``markers``."""
         return self.t["visualization_msgs/msg/MarkerArray"](markers=markers)
 
     def diagnostics(
         self, ns: int, name: str, level: int, message: str, values: dict[str, str]
     ) -> Msg:
+        """diagnostic_msgs/DiagnosticArray of one status ``name`` at ``level`` (0 OK, 1 WARN,
+        2 ERROR, 3 STALE), with ``message`` and the key-value pairs ``values``."""
         kv = self.t["diagnostic_msgs/msg/KeyValue"]
         status = self.t["diagnostic_msgs/msg/DiagnosticStatus"](
             level=level,
@@ -263,4 +276,5 @@ class Messages:
         )
 
     def string(self, text: str) -> Msg:
+        """std_msgs/String of ``text``."""
         return self.t["std_msgs/msg/String"](data=text)

@@ -233,9 +233,7 @@ def trace_messages(trace: Trace, m: Messages, params: SystemParams) -> Iterator[
     return heapq.merge(_sensor_messages(trace, m, params), _solves(trace, m, params), key=_stamp)
 
 
-def _serialized(
-    items: Iterable[Item], m: Messages, types: dict[str, str]
-) -> Iterator[Record]:
+def _serialized(items: Iterable[Item], m: Messages, types: dict[str, str]) -> Iterator[Record]:
     for s, topic, msg in items:
         yield s, topic, m.serialize(msg, types[topic])
 

@@ -1,8 +1,9 @@
 """Simulated operators: the hand that holds the master handle.
 
-Each operator is a block with explicit state and a step ``(state, view) -> (state, action)``.
-The hand force is what the master's F/T sensor reads (f_m). The thesis has no operator
-model; these are the project's:
+Each operator is a block with a step ``view -> action`` once a tick (:class:`Operator`); what
+it remembers (its progress, its clutch, its delay line) lives in the object. The hand force is
+what the master's F/T sensor reads (f_m). The thesis has no operator model; these are the
+project's:
 
 - :class:`PathOperator` wants to follow an intended path of waypoints. A hand impedance
   pulls the handle toward the master pose that a carrot ``lookahead_m`` ahead on the path
@@ -75,18 +76,29 @@ class OperatorView:
 
 @dataclass(frozen=True, slots=True)
 class OperatorAction:
+    """What the operator does at one tick.
+
+    Attributes
+    ----------
+    force : (3,) hand force on the handle [N, N, N m] (f_m, as the F/T sensor reads it)
+    clutch : whether the clutch is held (indexing: the handle moves without the robot)
+    """
+
     force: FloatArray  # (3,) hand force on the handle [N, N, N m]
     clutch: bool = False
 
 
 class Operator(Protocol):
+    """A simulated (or live) operator: one action a tick from what it perceives."""
+
     name: str
 
     def warmup(self) -> None:
         """Compile (or load) the kernels :meth:`step` calls; the loop calls it before its
         clock starts."""
 
-    def step(self, view: OperatorView) -> OperatorAction: ...
+    def step(self, view: OperatorView) -> OperatorAction:
+        """The hand force and clutch of this tick, from what the operator perceives in ``view``."""
 
 
 def _index_decision(holding: bool, view: OperatorView, margin: float) -> bool:
@@ -226,9 +238,13 @@ class PathOperator:
         return np.asarray(wanted / view.scaling - view.offset)
 
     def warmup(self) -> None:
+        """Compile (or load) the hand-impedance kernel :func:`hand_force`."""
         hand_force(self._k, self._b, self._lim, np.zeros(3), np.zeros(3), np.zeros(3), np.empty(3))
 
     def step(self, view: OperatorView) -> OperatorAction:
+        """The hand impedance's force toward the handle pose that asks for the carrot on the path,
+        planned from the delayed robot pose every ``plan_period_ticks``; the clutch held while
+        indexing."""
         seen = self.delay.push(view.x_s)
         was_holding = self.holding
         self.holding = _index_decision(self.holding, view, self.params.index_margin)
@@ -243,6 +259,7 @@ class PathOperator:
 
     @property
     def done(self) -> bool:
+        """Whether the operator's progress reached the end of the path."""
         return self.progress_m >= float(self.s_cum[-1]) - 1e-6
 
 
@@ -260,9 +277,12 @@ class CarelessOperator:
         self.holding = False
 
     def warmup(self) -> None:
+        """Nothing to compile."""
         return None  # nothing compiled
 
     def step(self, view: OperatorView) -> OperatorAction:
+        """The constant push turned to the start heading or toward ``target`` (then with a
+        torque that turns the robot there); the clutch held while indexing."""
         self.holding = _index_decision(self.holding, view, self.params.index_margin)
         if self.holding:
             return OperatorAction(force=np.zeros(3), clutch=True)
@@ -410,9 +430,12 @@ class ReplayOperator:
         self.clutch = None if clutch is None or not np.any(clutch) else np.asarray(clutch, bool)
 
     def warmup(self) -> None:
+        """Nothing to compile."""
         return None  # nothing compiled
 
     def step(self, view: OperatorView) -> OperatorAction:
+        """The recorded force interpolated at ``view.t_s`` (the first sample before the series
+        starts, zero after its end) and the recorded clutch (released before the first sample)."""
         t = view.t_s
         if t > self.times_s[-1]:
             return OperatorAction(force=np.zeros(3))

@@ -48,6 +48,7 @@ class Trace:
 
     @property
     def dt_s(self) -> float:
+        """The simulation tick [s] (``sim.tick_s`` of the manifest's parameters)."""
         return float(self.manifest["params"]["sim"]["tick_s"])
 
     def save(self, directory: str | Path) -> Path:

@@ -57,6 +57,7 @@ class World:
     points: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))  # map DATA, if any
 
     def with_start(self, start: FloatArray) -> World:
+        """This world with its start pose replaced by ``start`` (3,) [m, m, rad]."""
         return World(
             name=self.name,
             walls=self.walls,
