@@ -190,17 +190,38 @@ def test_scalar_qp_is_exact() -> None:
         assert c * c + rho * s * s <= _brute(k, b, rho, c_max) + 1e-6
 
 
+def _barrier_rates(obs: Observation, c_d: np.ndarray, params: CbfParams) -> np.ndarray:
+    """``dh_i/dt + alpha h_i`` per point, h_i = |p_i - x| - r, at the steady-state velocity of
+    (4.4) under the latest hand force and c_d: ``0 = (P_uxx (I - Omega) - I) v + P_uxx a f_m
+    + P_uxc c_d``, ``P_uxx = w_x / (w_x + w_c) P``, ``P_uxc = w_c / (w_x + w_c) P`` (E2)."""
+    t, th = P.teleop, float(obs.x_s[2])
+    J = np.array([[math.cos(th), 0.0], [math.sin(th), 0.0], [0.0, 1.0]])
+    Pxx, Pxc = (w / (t.w_x + t.w_c) * J @ J.T for w in (t.w_x, t.w_c))
+    f_m = np.asarray(obs.force)[-1]
+    v = np.linalg.solve(np.eye(3) - Pxx @ np.diag(1.0 - np.asarray(t.omega)),
+                        Pxx @ (np.asarray(t.admittance) * f_m) + Pxc @ c_d)  # fmt: skip
+    delta = np.asarray(obs.points) - obs.x_s[:2]
+    dist = np.hypot(delta[:, 0], delta[:, 1])
+    return -(delta / dist[:, None]) @ v[:2] + params.alpha_1_s * (dist - params.radius_m)
+
+
 def test_cbf_keeps_the_barrier_when_feasible() -> None:
-    f = CbfFilter(CbfParams(), SpeedResponse.from_teleop(P.teleop))
-    pts = np.array([[0.6, 0.0], [0.5, 0.2], [0.7, -0.3]])
-    obs = _obs(v=0.5, force=(8.0, 0.0, 0.0), points=pts)
-    cmd = f.step(obs)
-    assert cmd.status == Status.OK and cmd.c_d[0] < 0
-    k, b = f.constraints(obs, 0.8)
-    assert np.all(k * cmd.c_d[0] >= b - 1e-3)  # slack tiny: the barrier holds
-    # Conflicting barriers (ahead and behind, pushed both ways) stay solvable, with slack.
+    """The returned command meets dh/dt + alpha h >= 0 at every barrier, up to the slack an
+    OK step allows, and no more than needed: the tightest barrier is active. Also for
+    barriers ahead and behind within 1 cm of r, pushed at 20 N: c_d must cancel the push."""
+    prm = CbfParams()
+    f = CbfFilter(prm, SpeedResponse.from_teleop(P.teleop))
+    ahead = _obs(
+        v=0.5, force=(8.0, 0.0, 0.0), points=np.array([[0.6, 0.0], [0.5, 0.2], [0.7, -0.3]])
+    )
     trap = _obs(v=0.0, force=(20.0, 0, 0), points=np.array([[0.16, 0.0], [-0.16, 0.0]]))
-    assert f.step(trap).status in (Status.OK, Status.SOFT)
+    for obs in (ahead, trap):
+        assert np.any(_barrier_rates(obs, np.zeros(3), prm) < 0.0)  # c_d = 0 breaks one
+        cmd = f.step(obs)
+        assert cmd.status == Status.OK and cmd.c_d[0] < 0
+        rates = _barrier_rates(obs, cmd.c_d, prm)
+        assert rates.min() >= -prm.slack_tol_m_s
+        assert rates.min() <= prm.slack_tol_m_s
 
 
 @pytest.mark.parametrize(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -127,12 +128,38 @@ def test_sequential_sonar_fires_eight_times_as_often() -> None:
     assert fired.sum(axis=1).max() <= 1
 
 
-def test_empty_world_metrics_are_finite() -> None:
-    trace = simulate(RunSpec(scenario="empty", operator="path", duration_s=3.0), SystemParams())
-    m = run_metrics(trace)
-    # No wall, no clearance to measure: null in metrics.json, never Infinity.
-    assert m["collisions"] == 0 and m["min_clearance_m"] is None
-    assert all(math.isfinite(v) for v in m.values() if isinstance(v, float))
+@pytest.mark.parametrize("assist", ["none", "mpc-lines"])
+def test_empty_world_metrics_are_finite(assist: str) -> None:
+    """In the empty world every metric is a finite number (strict JSON) but the documented
+    nulls, no wall (clearance) and no intervention (cos nu); nothing is touched, the robot
+    never slides (3.1), every MPC solve is clean and the felt force is E14's at most."""
+    params = SystemParams()
+    spec = RunSpec(scenario="empty", assist=assist, operator="path", duration_s=3.0)
+    m = run_metrics(simulate(spec, params))
+    json.dumps(m, allow_nan=False)
+    nulls = {"min_clearance_m", "cos_nu_mean_active"}
+    assert {k for k, v in m.items() if v is None} == nulls
+    for key, value in m.items():
+        if key not in nulls | {"scenario", "assist", "operator"}:
+            assert isinstance(value, int | float) and not isinstance(value, bool), key
+            assert math.isfinite(value) and value >= 0, key
+    assert (m["scenario"], m["assist"], m["operator"], m["seed"]) == ("empty", assist, "path", 0)
+    assert m["collisions"] == 0 and m["contact_time_s"] == 0.0
+    assert m["duration_s"] == 3.0 and m["mpc_solves"] == round(3.0 / params.mpc.step_s)
+    assert m["mpc_infeasible"] == 0 and m["mpc_failed"] == 0
+    assert m["max_lateral_velocity_m_s"] < 1e-9
+    assert 0.0 < m["path_length_m"] <= params.robot.max_speed_m_s * 3.0
+    assert m["realtime_factor"] > 0.0 and m["operator_effort_n"] > 0.0
+    assert m["mpc_active_constraints_mean"] == 0.0  # nothing in reach
+    # Free space: f_c at most (lambda eps / (2 q))^(1/3) (E14; q = 1, the push is planar), far
+    # below the 0.1 N of an intervention; exactly 0 without assistance.
+    e14 = (params.mpc.angle_weight * params.mpc.eps / 2.0) ** (1.0 / 3.0)
+    assert m["intervention_time_s"] == 0.0
+    assert max(m["f_c_mean_n"], m["f_c_p95_n"]) <= e14 * (1.0 + 1e-6)
+    if assist == "none":
+        assert m["f_c_p95_n"] == 0.0
+    else:
+        assert m["f_c_p95_n"] > 0.5 * e14
 
 
 def test_stop_when_ends_the_run_at_the_first_check_after_it_holds() -> None:
