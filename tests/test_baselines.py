@@ -8,18 +8,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mpcteleop.avoidance.base import Observation, Status
-from mpcteleop.avoidance.cbf import CbfFilter, CbfParams, solve_scalar_qp
-from mpcteleop.avoidance.force_field import ForceField, ForceFieldParams, repulsion
+from mpcteleop.avoidance.base import Envelope, Observation, Status
+from mpcteleop.avoidance.cbf import CbfFilter, solve_scalar_qp
+from mpcteleop.avoidance.force_field import ForceField, repulsion
 from mpcteleop.avoidance.registry import make_assist
-from mpcteleop.avoidance.stop_zones import (
-    SpeedResponse,
-    StopZones,
-    StopZonesParams,
-    time_to_collision,
-)
+from mpcteleop.avoidance.stop_zones import SpeedResponse, StopZones, time_to_collision
+from mpcteleop.config import params_from_mapping
 from mpcteleop.errors import ConfigError
-from mpcteleop.params import SystemParams
+from mpcteleop.params import CbfParams, ForceFieldParams, StopZonesParams, SystemParams
 from mpcteleop.report.metrics import run_metrics
 from mpcteleop.sim.loop import run
 from mpcteleop.sim.operators import CarelessOperator
@@ -29,6 +25,7 @@ from mpcteleop.sim.world import World
 
 BASELINES = ("force-field", "stop-zones", "cbf")
 P = SystemParams()
+ENV = Envelope.of(P)  # r = 0.15 m (Table 6.1, thesis placement), c_max = 2 m/s
 
 
 def _obs(
@@ -144,7 +141,7 @@ def test_time_to_collision() -> None:
 
 
 def test_stop_zone_scales() -> None:
-    sz = StopZones(StopZonesParams(), SpeedResponse.from_teleop(P.teleop))
+    sz = StopZones(StopZonesParams(), SpeedResponse.from_teleop(P.teleop), ENV)
     two = np.array([[1.0, 0.0], [1.0, 0.01]])
     assert sz.scale(_obs(v=0.0, force=(0.0, 0, 0), points=two * 0.2), 0.0)[0] == 0.0  # stop box
     assert sz.scale(_obs(v=0.0, force=(0.0, 0, 0), points=two * 0.5), 0.0)[0] == 0.3  # slowdown
@@ -160,16 +157,16 @@ def test_stop_zone_scales() -> None:
 def test_repulsion_law_and_combination() -> None:
     fp = ForceFieldParams()
     d = 0.3  # clearance beyond the radius
-    c, n = repulsion(np.zeros(2), np.array([[fp.radius_m + d, 0.0]]), fp)
+    c, n = repulsion(np.zeros(2), np.array([[ENV.radius_m + d, 0.0]]), fp, ENV)
     assert n == 1
     np.testing.assert_allclose(c, [-fp.gain_m2_s * (1 / d - 1 / fp.influence_m), 0.0])
     # Repeated points change nothing; mirrored points cancel across.
-    same, _ = repulsion(np.zeros(2), np.tile([[fp.radius_m + d, 0.0]], (30, 1)), fp)
+    same, _ = repulsion(np.zeros(2), np.tile([[ENV.radius_m + d, 0.0]], (30, 1)), fp, ENV)
     np.testing.assert_allclose(same, c)
-    sym, _ = repulsion(np.zeros(2), np.array([[0.3, 0.3], [0.3, -0.3]]), fp)
+    sym, _ = repulsion(np.zeros(2), np.array([[0.3, 0.3], [0.3, -0.3]]), fp, ENV)
     assert sym[1] == pytest.approx(0.0, abs=1e-12) and sym[0] < 0
     # The lateral push steers away: a wall on the left turns the robot right.
-    cmd = ForceField(fp).step(_obs(points=np.array([[0.2, 0.3], [0.3, 0.3]])))
+    cmd = ForceField(fp, ENV).step(_obs(points=np.array([[0.2, 0.3], [0.3, 0.3]])))
     assert cmd.c_d[2] < 0
 
 
@@ -202,7 +199,7 @@ def _barrier_rates(obs: Observation, c_d: np.ndarray, params: CbfParams) -> np.n
                         Pxx @ (np.asarray(t.admittance) * f_m) + Pxc @ c_d)  # fmt: skip
     delta = np.asarray(obs.points) - obs.x_s[:2]
     dist = np.hypot(delta[:, 0], delta[:, 1])
-    return -(delta / dist[:, None]) @ v[:2] + params.alpha_1_s * (dist - params.radius_m)
+    return -(delta / dist[:, None]) @ v[:2] + params.alpha_1_s * (dist - ENV.radius_m)
 
 
 def test_cbf_keeps_the_barrier_when_feasible() -> None:
@@ -210,7 +207,7 @@ def test_cbf_keeps_the_barrier_when_feasible() -> None:
     OK step allows, and no more than needed: the tightest barrier is active. Also for
     barriers ahead and behind within 1 cm of r, pushed at 20 N: c_d must cancel the push."""
     prm = CbfParams()
-    f = CbfFilter(prm, SpeedResponse.from_teleop(P.teleop))
+    f = CbfFilter(prm, SpeedResponse.from_teleop(P.teleop), ENV)
     ahead = _obs(
         v=0.5, force=(8.0, 0.0, 0.0), points=np.array([[0.6, 0.0], [0.5, 0.2], [0.7, -0.3]])
     )
@@ -238,3 +235,26 @@ def test_cbf_keeps_the_barrier_when_feasible() -> None:
 def test_params_are_validated(cls: type, field: str, value: float) -> None:
     with pytest.raises(ConfigError, match=field):
         cls(**{field: value})
+
+
+@pytest.mark.parametrize(
+    ("name", "group", "field", "value", "attr"),
+    [
+        ("force-field", "force_field", "gain_m2_s", 0.2, "params"),
+        ("cbf", "cbf", "alpha_1_s", 0.5, "params"),
+        ("stop-zones", "stop_zones", "stop_distance_m", 0.3, "params"),
+    ],
+)
+def test_baseline_settings_come_from_the_system_params(
+    name: str, group: str, field: str, value: float, attr: str
+) -> None:
+    """A ``[force_field]``, ``[cbf]`` or ``[stop_zones]`` table reaches the baseline; its
+    radius and command bound are the system's, as every assistance's."""
+    params = params_from_mapping({group: {field: value}, "sonar": {"mode": "sensor"}})
+    assist = make_assist(name, params)
+    assert getattr(getattr(assist, attr), field) == value
+    env = assist.envelope  # type: ignore[attr-defined]
+    assert env.radius_m == params.robot.radius_m  # r = 0.15 raised to the footprint (E22)
+    assert env.max_command_m_s == pytest.approx(
+        params.teleop.admittance[0] * params.master.force_limit[0]
+    )

@@ -134,6 +134,7 @@ def test_infeasible_problem_gives_bounded_command(kind: str) -> None:
     rate = tp.cutoff_rad_s * (1.0 - tp.w_x / (tp.w_x + tp.w_c) * (1.0 - tp.omega[0]))
     expected = np.tile([0.5 / rate, 0.0, 0.0], (PARAMS.mpc.horizon_steps, 1))
     np.testing.assert_allclose(cmd.predicted, expected, rtol=1e-9, atol=1e-12)
+    assert assist.plan is None  # the brake is a fallback: the rejected plan is not kept
 
 
 def test_assistance_protocol_and_free_space() -> None:

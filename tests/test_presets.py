@@ -53,8 +53,9 @@ def test_unknown_presets_and_levers_are_errors() -> None:
 
 
 def _radius(assist: Any) -> float:
-    params = getattr(assist, "mpc", None) or assist.params
-    return float(params.radius_m)
+    """The radius the assistance keeps: the MPC's r, or a baseline's envelope."""
+    mpc = getattr(assist, "mpc", None)
+    return float(mpc.radius_m if mpc is not None else assist.envelope.radius_m)
 
 
 @pytest.mark.parametrize(

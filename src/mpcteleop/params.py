@@ -21,7 +21,9 @@ __all__ = [
     "MAX_RUN_DURATION_S",
     "MAX_TICK_S",
     "MIN_TICK_S",
+    "CbfParams",
     "FaultParams",
+    "ForceFieldParams",
     "MapperParams",
     "MasterParams",
     "MpcParams",
@@ -30,6 +32,7 @@ __all__ = [
     "SimParams",
     "SolverParams",
     "SonarParams",
+    "StopZonesParams",
     "SystemParams",
     "TeleopParams",
     "Vec3",
@@ -487,6 +490,117 @@ class SolverParams:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class ForceFieldParams:
+    """The ``force-field`` baseline (:mod:`mpcteleop.avoidance.force_field`; no thesis
+    values). Its collision radius and command bound are the system's, shared by every
+    assistance (:class:`mpcteleop.avoidance.base.Envelope`).
+
+    Attributes
+    ----------
+    influence_m : d0, clearance beyond which a point exerts nothing [m]
+    gain_m2_s : k of ``k (1/d - 1/d0)`` [m^2/s]
+    min_clearance_m : d is floored here so that 1/d stays finite [m]
+    steer_gain_1_m : k_s, turn-rate command per lateral push [(rad/s)/(m/s)]
+    max_turn_rad_s : bound on the rotational component of c_d [rad/s]
+    """
+
+    influence_m: float = 0.8
+    gain_m2_s: float = 0.08
+    min_clearance_m: float = 0.01
+    steer_gain_1_m: float = 2.0
+    max_turn_rad_s: float = 1.5
+
+    def __post_init__(self) -> None:
+        for name in ("influence_m", "gain_m2_s", "min_clearance_m"):
+            _positive(name, getattr(self, name))
+        for name in ("steer_gain_1_m", "max_turn_rad_s"):
+            _non_negative(name, getattr(self, name))
+        if self.min_clearance_m >= self.influence_m:
+            raise ConfigError(
+                f"min_clearance_m ({self.min_clearance_m}) must be below influence_m "
+                f"({self.influence_m})"
+            )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CbfParams:
+    """The ``cbf`` baseline (:mod:`mpcteleop.avoidance.cbf`; no thesis values); radius and
+    command bound as for :class:`ForceFieldParams`.
+
+    Attributes
+    ----------
+    alpha_1_s : gain alpha of the class-K function ``alpha h`` [1/s]; alpha times the solve
+        period (0.2 s) must stay below 1 for the held command to keep h >= 0
+    slack_weight : rho, weight of the squared slack against the squared command [-]
+    n_nearest : number of nearest points given a barrier each
+    reach_m : points farther than this from the robot centre are ignored [m]
+    slack_tol_m_s : slack above which the step reports SOFT [m/s]
+    """
+
+    alpha_1_s: float = 1.5
+    slack_weight: float = 1.0e4
+    n_nearest: int = 12
+    reach_m: float = 1.5
+    slack_tol_m_s: float = 1.0e-3
+
+    def __post_init__(self) -> None:
+        for name in ("alpha_1_s", "slack_weight", "reach_m", "slack_tol_m_s"):
+            _positive(name, getattr(self, name))
+        if isinstance(self.n_nearest, bool) or not (
+            isinstance(self.n_nearest, int) and self.n_nearest >= 1
+        ):
+            raise ConfigError(f"n_nearest must be an integer >= 1, got {self.n_nearest!r}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class StopZonesParams:
+    """The ``stop-zones`` baseline, Nav2 Collision Monitor models
+    (:mod:`mpcteleop.avoidance.stop_zones`; no thesis values); radius and command bound as
+    for :class:`ForceFieldParams`.
+
+    Attributes
+    ----------
+    stop_distance_m : length of the stop box beyond the radius, ahead of the robot [m]
+    slowdown_distance_m : length of the slowdown box beyond the radius [m]
+    side_margin_m : half-width of both boxes beyond the radius [m]
+    slowdown_ratio : speed scale in the slowdown zone (Nav2's tutorial uses 30 %) [-]
+    time_before_collision_s : M of the approach model [s]
+    simulation_time_step_s : step of the approach model's arc simulation [s]
+    min_points : points inside a zone that trigger it (Nav2's ``min_points``)
+    """
+
+    stop_distance_m: float = 0.12
+    slowdown_distance_m: float = 0.5
+    side_margin_m: float = 0.0
+    slowdown_ratio: float = 0.3
+    time_before_collision_s: float = 1.2
+    simulation_time_step_s: float = 0.05
+    min_points: int = 2
+
+    def __post_init__(self) -> None:
+        for name in (
+            "stop_distance_m",
+            "slowdown_distance_m",
+            "time_before_collision_s",
+            "simulation_time_step_s",
+        ):
+            _positive(name, getattr(self, name))
+        if not (isinstance(self.side_margin_m, int | float) and 0 <= self.side_margin_m < 1):
+            raise ConfigError(f"side_margin_m must be in [0, 1) m, got {self.side_margin_m!r}")
+        if not (0.0 <= self.slowdown_ratio <= 1.0):
+            raise ConfigError(f"slowdown_ratio must be in [0, 1], got {self.slowdown_ratio!r}")
+        if self.slowdown_distance_m < self.stop_distance_m:
+            raise ConfigError(
+                f"slowdown_distance_m ({self.slowdown_distance_m}) must be >= "
+                f"stop_distance_m ({self.stop_distance_m})"
+            )
+        if isinstance(self.min_points, bool) or not (
+            isinstance(self.min_points, int) and self.min_points >= 1
+        ):
+            raise ConfigError(f"min_points must be an integer >= 1, got {self.min_points!r}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class WatchdogParams:
     """The loop's guards against stale and implausible data (E16; no thesis values).
 
@@ -566,5 +680,8 @@ class SystemParams:
     operator: OperatorParams = field(default_factory=OperatorParams)
     sim: SimParams = field(default_factory=SimParams)
     solver: SolverParams = field(default_factory=SolverParams)
+    force_field: ForceFieldParams = field(default_factory=ForceFieldParams)
+    cbf: CbfParams = field(default_factory=CbfParams)
+    stop_zones: StopZonesParams = field(default_factory=StopZonesParams)
     watchdog: WatchdogParams = field(default_factory=WatchdogParams)
     faults: FaultParams = field(default_factory=FaultParams)

@@ -22,6 +22,7 @@ __all__ = [
     "STATUS_NAMES",
     "AssistCommand",
     "Assistance",
+    "Envelope",
     "NoAssistance",
     "Observation",
     "Status",
@@ -142,6 +143,30 @@ def placement_radius_m(params: SystemParams) -> float:
         return footprint
     offsets = [math.hypot(x, y) for x, y, _ in params.sonar.units]
     return footprint + max(offsets)
+
+
+@dataclass(frozen=True, slots=True)
+class Envelope:
+    """What every assistance keeps to, derived from the system, not tuned per method.
+
+    Attributes
+    ----------
+    radius_m : collision radius about the robot centre [m] (:func:`collision_radius_m`)
+    max_command_m_s : bound on the planar |c_d| [m/s]: the master's force limit through a,
+        by (3.24), ``a_x * master.force_limit[0]`` (2 m/s for 20 N), the largest command
+        whose felt force the device can render along the heading
+    """
+
+    radius_m: float
+    max_command_m_s: float
+
+    @classmethod
+    def of(cls, params: SystemParams) -> Envelope:
+        """The envelope of ``params``."""
+        return cls(
+            radius_m=collision_radius_m(params),
+            max_command_m_s=float(params.teleop.admittance[0] * params.master.force_limit[0]),
+        )
 
 
 def collision_radius_m(params: SystemParams) -> float:

@@ -34,65 +34,15 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError
 from ..geometry import FloatArray
-from ..params import SystemParams
-from .base import AssistCommand, Observation, ObstacleModel, Status
-from .stop_zones import (
-    SpeedResponse,
-    collision_radius,
-    finite_points,
-    max_command,
-    operator_forward_command,
-)
+from ..params import CbfParams, SystemParams
+from .base import AssistCommand, Envelope, Observation, ObstacleModel, Status
+from .stop_zones import SpeedResponse, finite_points, operator_forward_command
 
 __all__ = ["CbfFilter", "CbfParams", "solve_scalar_qp"]
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class CbfParams:
-    """Parameters of the CBF filter.
-
-    Attributes
-    ----------
-    radius_m : collision radius r of the barrier [m] (the MPC's, Table 6.1, E13)
-    alpha_1_s : gain alpha of the class-K function ``alpha h`` [1/s]; alpha times the solve
-        period (0.2 s) must stay below 1 for the held command to keep h >= 0
-    slack_weight : rho, weight of the squared slack against the squared command [-]
-    n_nearest : number of nearest points given a barrier each
-    reach_m : points farther than this from the robot centre are ignored [m]
-    max_command_m_s : c_max, bound on |c_d| [m/s]
-    slack_tol_m_s : slack above which the step reports SOFT [m/s]
-    """
-
-    radius_m: float = 0.15
-    alpha_1_s: float = 1.5
-    slack_weight: float = 1.0e4
-    n_nearest: int = 12
-    reach_m: float = 1.5
-    max_command_m_s: float = 2.0
-    slack_tol_m_s: float = 1.0e-3
-
-    def __post_init__(self) -> None:
-        for name in (
-            "radius_m",
-            "alpha_1_s",
-            "slack_weight",
-            "reach_m",
-            "max_command_m_s",
-            "slack_tol_m_s",
-        ):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name} must be a positive finite number, got {v!r}")
-        if isinstance(self.n_nearest, bool) or not (
-            isinstance(self.n_nearest, int) and self.n_nearest >= 1
-        ):
-            raise ConfigError(f"n_nearest must be an integer >= 1, got {self.n_nearest!r}")
 
 
 def solve_scalar_qp(k: FloatArray, b: FloatArray, rho: float, c_max: float) -> tuple[float, float]:
@@ -134,22 +84,21 @@ class CbfFilter:
     ----------
     params : the filter
     response : the speed response of the teleoperation controller
+    envelope : the collision radius r of the barriers and the bound c_max on |c_d|
     """
 
     name = "cbf"
     obstacles: ObstacleModel = "points"
 
-    def __init__(self, params: CbfParams, response: SpeedResponse) -> None:
+    def __init__(self, params: CbfParams, response: SpeedResponse, envelope: Envelope) -> None:
         self.params = params
         self.response = response
+        self.envelope = envelope
 
     @classmethod
     def from_system(cls, params: SystemParams) -> CbfFilter:
-        """The filter with its defaults and the radius and gains of ``params``."""
-        return cls(
-            CbfParams(radius_m=collision_radius(params), max_command_m_s=max_command(params)),
-            SpeedResponse.from_teleop(params.teleop),
-        )
+        """The filter of ``params.cbf`` with the system's gains and envelope."""
+        return cls(params.cbf, SpeedResponse.from_teleop(params.teleop), Envelope.of(params))
 
     def reset(self) -> None:
         """Nothing to forget: each step is a one-step QP on the observation alone."""
@@ -174,7 +123,7 @@ class CbfFilter:
             delta, dist = delta[nearest], dist[nearest]
         th = float(obs.x_s[2])
         cos_i = (delta[:, 0] * math.cos(th) + delta[:, 1] * math.sin(th)) / dist  # u_i . h
-        h = dist - p.radius_m
+        h = dist - self.envelope.radius_m
         r = self.response
         return -r.g_c * cos_i, cos_i * r.g_f * u_m_s - p.alpha_1_s * h
 
@@ -194,7 +143,7 @@ class CbfFilter:
                 solve_ms=1e3 * (time.perf_counter() - t0),
                 active_constraints=int(k.size),
             )
-        c, s = solve_scalar_qp(k, b, self.params.slack_weight, self.params.max_command_m_s)
+        c, s = solve_scalar_qp(k, b, self.params.slack_weight, self.envelope.max_command_m_s)
         th = float(obs.x_s[2])
         status = Status.SOFT if s > self.params.slack_tol_m_s else Status.OK
         return AssistCommand(

@@ -39,61 +39,19 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError
 from ..geometry import FloatArray
-from ..params import SystemParams
-from .base import AssistCommand, Observation, ObstacleModel, Status
-from .stop_zones import collision_radius, finite_points, max_command, operator_forward_command
+from ..params import ForceFieldParams, SystemParams
+from .base import AssistCommand, Envelope, Observation, ObstacleModel, Status
+from .stop_zones import finite_points, operator_forward_command
 
 __all__ = ["ForceField", "ForceFieldParams", "repulsion"]
 
 
-@dataclass(frozen=True, slots=True, kw_only=True)
-class ForceFieldParams:
-    """Parameters of the repulsive field.
-
-    Attributes
-    ----------
-    radius_m : collision radius about the robot centre [m] (the MPC's r, Table 6.1, E13)
-    influence_m : d0, clearance beyond which a point exerts nothing [m]
-    gain_m2_s : k of ``k (1/d - 1/d0)`` [m^2/s]
-    max_command_m_s : m_max, bound on the planar |c_d| [m/s]; the felt force is at most
-        m_max / a_x (20 N, the master's force limit, for 2 m/s; see ``stop_zones.max_command``)
-    min_clearance_m : d is floored here so that 1/d stays finite [m]
-    steer_gain_1_m : k_s, turn-rate command per lateral push [(rad/s)/(m/s)]
-    max_turn_rad_s : bound on the rotational component of c_d [rad/s]
-    """
-
-    radius_m: float = 0.15
-    influence_m: float = 0.8
-    gain_m2_s: float = 0.08
-    max_command_m_s: float = 2.0
-    min_clearance_m: float = 0.01
-    steer_gain_1_m: float = 2.0
-    max_turn_rad_s: float = 1.5
-
-    def __post_init__(self) -> None:
-        for name in ("radius_m", "influence_m", "gain_m2_s", "max_command_m_s", "min_clearance_m"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name} must be a positive finite number, got {v!r}")
-        for name in ("steer_gain_1_m", "max_turn_rad_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ConfigError(f"{name} must be a non-negative finite number, got {v!r}")
-        if self.min_clearance_m >= self.influence_m:
-            raise ConfigError(
-                f"min_clearance_m ({self.min_clearance_m}) must be below influence_m "
-                f"({self.influence_m})"
-            )
-
-
 def repulsion(
-    position: FloatArray, points: FloatArray, params: ForceFieldParams
+    position: FloatArray, points: FloatArray, params: ForceFieldParams, envelope: Envelope
 ) -> tuple[FloatArray, int]:
     """The repulsive planar command at ``position`` from ``points``; see the module notes.
 
@@ -102,10 +60,11 @@ def repulsion(
     position : (2,) robot centre [m]
     points : (P, 2) obstacle points [m]; non-finite rows are ignored
     params : the field
+    envelope : the collision radius and command bound of the system
 
     Returns
     -------
-    c_xy : (2,) repulsive velocity [m/s], ``|c_xy| <= max_command_m_s``
+    c_xy : (2,) repulsive velocity [m/s], ``|c_xy| <= envelope.max_command_m_s``
     n_active : number of points within the influence distance
     """
     p = finite_points(points)
@@ -113,13 +72,13 @@ def repulsion(
         return np.zeros(2), 0
     delta = p - np.asarray(position, dtype=float)[:2]
     dist = np.hypot(delta[:, 0], delta[:, 1])
-    clearance = np.maximum(dist - params.radius_m, params.min_clearance_m)
+    clearance = np.maximum(dist - envelope.radius_m, params.min_clearance_m)
     near = clearance < params.influence_m
     n_active = int(np.count_nonzero(near))
     if n_active == 0:
         return np.zeros(2), 0
     mag = params.gain_m2_s * (1.0 / clearance[near] - 1.0 / params.influence_m)
-    mag = np.minimum(mag, params.max_command_m_s)
+    mag = np.minimum(mag, envelope.max_command_m_s)
     # A point at the centre has no direction: it is skipped (it cannot tell where to push).
     d_near = dist[near]
     has_dir = d_near > 1e-9
@@ -137,20 +96,20 @@ class ForceField:
     Parameters
     ----------
     params : the field
+    envelope : the collision radius and command bound of the system
     """
 
     name = "force-field"
     obstacles: ObstacleModel = "points"
 
-    def __init__(self, params: ForceFieldParams) -> None:
+    def __init__(self, params: ForceFieldParams, envelope: Envelope) -> None:
         self.params = params
+        self.envelope = envelope
 
     @classmethod
     def from_system(cls, params: SystemParams) -> ForceField:
-        """The field with its defaults, the collision radius and force bound of ``params``."""
-        return cls(
-            ForceFieldParams(radius_m=collision_radius(params), max_command_m_s=max_command(params))
-        )
+        """The field of ``params.force_field`` with the system's envelope."""
+        return cls(params.force_field, Envelope.of(params))
 
     def reset(self) -> None:
         """Nothing to forget: the field depends on the observation alone."""
@@ -166,7 +125,7 @@ class ForceField:
         if not np.all(np.isfinite(obs.x_s[:2])):
             return AssistCommand(c_d=np.zeros(3), status=Status.FAILED)
         p = self.params
-        c_xy, n_active = repulsion(obs.x_s[:2], obs.points, p)
+        c_xy, n_active = repulsion(obs.x_s[:2], obs.points, p, self.envelope)
         th = float(obs.x_s[2])
         lateral = -math.sin(th) * float(c_xy[0]) + math.cos(th) * float(c_xy[1])
         u = operator_forward_command(obs, 1.0)  # only its sign matters

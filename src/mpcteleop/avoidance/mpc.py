@@ -167,14 +167,16 @@ class MpcAssistance:
         late = self.deadline_s is not None and time.perf_counter() - t0 > self.deadline_s
         if late:
             status = Status.LATE
-        if status == Status.SOFT and self._cuts_through(problem, states):
+        braked = status == Status.SOFT and self._cuts_through(problem, states)
+        if braked:  # a fallback: the rejected plan must not warm-start the next solve
             z, states = starts[1], self._states(problem, starts[1])
         if status in (Status.FAILED, Status.LATE):
             z = self._fallback_plan(problem, starts, result if not late else None)
             states = self._states(problem, z)
         elif status == Status.OK and problem.obstacles.shape[0] == 0:
             status = Status.INACTIVE
-        self._plan = result.z if status in (Status.OK, Status.INACTIVE, Status.SOFT) else None
+        kept = status in (Status.OK, Status.INACTIVE, Status.SOFT) and not braked
+        self._plan = result.z if kept else None
         self._plan_t = obs.t_s
         return self._command(problem, z, status, states, t0)
 

@@ -41,35 +41,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError
 from ..geometry import FloatArray
-from ..params import SystemParams, TeleopParams
-from .base import AssistCommand, Observation, ObstacleModel, Status, collision_radius_m
+from ..params import StopZonesParams, SystemParams, TeleopParams
+from .base import AssistCommand, Envelope, Observation, ObstacleModel, Status
 
 __all__ = [
     "SpeedResponse",
     "StopZones",
-    "StopZonesParams",
-    "collision_radius",
     "finite_points",
-    "max_command",
     "operator_forward_command",
     "time_to_collision",
 ]
-
-
-def collision_radius(params: SystemParams) -> float:
-    """The collision radius the baselines use, the MPC's: :func:`.base.collision_radius_m`."""
-    return collision_radius_m(params)
-
-
-def max_command(params: SystemParams) -> float:
-    """The baselines' bound on |c_d| [m/s]: the master's force limit through a, by (3.24).
-
-    ``a_x * master.force_limit[0]`` (2 m/s for 20 N): the largest command whose felt force
-    the device can render along the heading.
-    """
-    return float(params.teleop.admittance[0] * params.master.force_limit[0])
 
 
 def finite_points(points: FloatArray) -> FloatArray:
@@ -150,60 +132,6 @@ def time_to_collision(
     return float(t[hit[0]]) if hit.size else math.inf
 
 
-@dataclass(frozen=True, slots=True, kw_only=True)
-class StopZonesParams:
-    """Parameters of the stop-zone filter (Nav2 Collision Monitor models).
-
-    Attributes
-    ----------
-    radius_m : collision radius about the robot centre [m] (the MPC's r, Table 6.1, E13)
-    stop_distance_m : length of the stop box beyond the radius, ahead of the robot [m]
-    slowdown_distance_m : length of the slowdown box beyond the radius [m]
-    side_margin_m : half-width of both boxes beyond the radius [m]
-    slowdown_ratio : speed scale in the slowdown zone (Nav2's tutorial uses 30 %) [-]
-    time_before_collision_s : M of the approach model [s]
-    simulation_time_step_s : step of the approach model's arc simulation [s]
-    min_points : points inside a zone that trigger it (Nav2's ``min_points``)
-    max_command_m_s : bound on |c_d| [m/s] (see :func:`max_command`)
-    """
-
-    radius_m: float = 0.15
-    stop_distance_m: float = 0.12
-    slowdown_distance_m: float = 0.5
-    side_margin_m: float = 0.0
-    slowdown_ratio: float = 0.3
-    time_before_collision_s: float = 1.2
-    simulation_time_step_s: float = 0.05
-    min_points: int = 2
-    max_command_m_s: float = 2.0
-
-    def __post_init__(self) -> None:
-        for name in (
-            "radius_m",
-            "stop_distance_m",
-            "slowdown_distance_m",
-            "time_before_collision_s",
-            "simulation_time_step_s",
-            "max_command_m_s",
-        ):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name} must be a positive finite number, got {v!r}")
-        if not (isinstance(self.side_margin_m, int | float) and 0 <= self.side_margin_m < 1):
-            raise ConfigError(f"side_margin_m must be in [0, 1) m, got {self.side_margin_m!r}")
-        if not (0.0 <= self.slowdown_ratio <= 1.0):
-            raise ConfigError(f"slowdown_ratio must be in [0, 1], got {self.slowdown_ratio!r}")
-        if self.slowdown_distance_m < self.stop_distance_m:
-            raise ConfigError(
-                f"slowdown_distance_m ({self.slowdown_distance_m}) must be >= "
-                f"stop_distance_m ({self.stop_distance_m})"
-            )
-        if isinstance(self.min_points, bool) or not (
-            isinstance(self.min_points, int) and self.min_points >= 1
-        ):
-            raise ConfigError(f"min_points must be an integer >= 1, got {self.min_points!r}")
-
-
 class StopZones:
     """The ``stop-zones`` assistance: Nav2-style stop, slowdown and approach zones.
 
@@ -211,6 +139,7 @@ class StopZones:
     ----------
     params : the zones
     response : the speed response of the teleoperation controller (module notes)
+    envelope : the collision radius and command bound of the system
 
     Notes
     -----
@@ -224,17 +153,17 @@ class StopZones:
     name = "stop-zones"
     obstacles: ObstacleModel = "points"
 
-    def __init__(self, params: StopZonesParams, response: SpeedResponse) -> None:
+    def __init__(
+        self, params: StopZonesParams, response: SpeedResponse, envelope: Envelope
+    ) -> None:
         self.params = params
         self.response = response
+        self.envelope = envelope
 
     @classmethod
     def from_system(cls, params: SystemParams) -> StopZones:
-        """The filter with its defaults and the radius and gains of ``params``."""
-        return cls(
-            StopZonesParams(radius_m=collision_radius(params), max_command_m_s=max_command(params)),
-            SpeedResponse.from_teleop(params.teleop),
-        )
+        """The zones of ``params.stop_zones`` with the system's gains and envelope."""
+        return cls(params.stop_zones, SpeedResponse.from_teleop(params.teleop), Envelope.of(params))
 
     def reset(self) -> None:
         """Nothing to forget: the zones depend on the observation alone."""
@@ -246,7 +175,7 @@ class StopZones:
 
     def scale(self, obs: Observation, u_m_s: float) -> tuple[float, int]:
         """Forward-speed scale s in [0, 1] and the number of points inside the zones."""
-        p = self.params
+        p, radius = self.params, self.envelope.radius_m
         pts = finite_points(obs.points)
         if pts.shape[0] == 0:
             return 1.0, 0
@@ -255,9 +184,9 @@ class StopZones:
         dx, dy = pts[:, 0] - x, pts[:, 1] - y
         ahead = c * dx + s * dy  # robot frame
         side = -s * dx + c * dy
-        in_lane = (np.abs(side) <= p.radius_m + p.side_margin_m) & (ahead >= 0.0)
-        n_stop = int(np.count_nonzero(in_lane & (ahead <= p.radius_m + p.stop_distance_m)))
-        n_slow = int(np.count_nonzero(in_lane & (ahead <= p.radius_m + p.slowdown_distance_m)))
+        in_lane = (np.abs(side) <= radius + p.side_margin_m) & (ahead >= 0.0)
+        n_stop = int(np.count_nonzero(in_lane & (ahead <= radius + p.stop_distance_m)))
+        n_slow = int(np.count_nonzero(in_lane & (ahead <= radius + p.slowdown_distance_m)))
         scale = 1.0
         if n_slow >= p.min_points:
             scale = p.slowdown_ratio
@@ -271,7 +200,7 @@ class StopZones:
                 v_pred,
                 float(obs.xd_s[2]),
                 pts,
-                p.radius_m,
+                radius,
                 p.time_before_collision_s,
                 p.simulation_time_step_s,
             )
@@ -295,7 +224,7 @@ class StopZones:
                 solve_ms=1e3 * (time.perf_counter() - t0),
                 active_constraints=n_zone,
             )
-        c_h = max(-(1.0 - scale) * (r.g_f / r.g_c) * u, -self.params.max_command_m_s)
+        c_h = max(-(1.0 - scale) * (r.g_f / r.g_c) * u, -self.envelope.max_command_m_s)
         th = float(obs.x_s[2])
         c_d = np.array([c_h * math.cos(th), c_h * math.sin(th), 0.0])
         return AssistCommand(
