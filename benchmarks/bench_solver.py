@@ -1,6 +1,6 @@
 """Solver benchmark: the production SQP against scipy SLSQP on the same MPC problems.
 
-The same as ``mpcteleop bench solver`` (see :mod:`mpcteleop.solver_cli`): synthetic
+The same as ``mpcteleop bench solver`` (see :mod:`mpcteleop.cli.solver`): synthetic
 near-wall sets and problems recorded from closed-loop runs, every solver timed in the same
 run, the speed-up against SLSQP and the cost gap to it.
 

@@ -11,7 +11,7 @@ from typing import Any
 
 import pytest
 
-from mpcteleop.cli import _build_parser
+from mpcteleop.cli import build_parser
 from mpcteleop.cli import main as cli_main
 from mpcteleop.config import DEFAULT_PRESET, PRESETS
 
@@ -196,7 +196,7 @@ def test_every_command_offers_the_presets(tmp_path: Path, command: str) -> None:
 
 
 def _parsed(argv: list[str]) -> argparse.Namespace:
-    return _build_parser().parse_args(argv)
+    return build_parser().parse_args(argv)
 
 
 def test_default_preset_everywhere_but_reproduce() -> None:

@@ -152,11 +152,11 @@ def _missing_help(parser: argparse.ArgumentParser, path: str) -> Iterator[str]:
 
 
 def test_every_cli_command_and_option_has_a_help() -> None:
-    from mpcteleop.cli import _build_parser
+    from mpcteleop.cli import build_parser
 
     missing = [
         entry
-        for path, parser in _parsers(_build_parser(), "mpcteleop")
+        for path, parser in _parsers(build_parser(), "mpcteleop")
         for entry in _missing_help(parser, path)
     ]
     assert not missing, f"{len(missing)} commands or options lack a help:\n" + "\n".join(missing)

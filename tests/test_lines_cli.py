@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from mpcteleop.cli import main as cli_main
-from mpcteleop.lines_cli import add_lines_parser, run_lines
+from mpcteleop.cli.lines import add_lines_parser, run_lines
 
 ROOM = np.array([[0, 0, 4, 0], [4, 0, 4, 3], [4, 3, 0, 3], [0, 3, 0, 0]], dtype=float)
 

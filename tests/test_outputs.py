@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-import mpcteleop.lines_cli as lines_cli
+import mpcteleop.cli.lines as lines_cli
 import mpcteleop.report.run_folder as run_folder
 from mpcteleop.bench.closed_loop import RESULTS, RunTask, SweepConfig, read_results, run_sweep
 from mpcteleop.bench.executors import InlineExecutor

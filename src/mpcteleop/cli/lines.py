@@ -35,11 +35,11 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .cli_args import add_force_option, add_params_options, params_from_args, positive_int
-from .errors import FormatError
-from .geometry import FloatArray
-from .outputs import json_text, output_dir
-from .params import MapperParams
+from ..errors import FormatError
+from ..geometry import FloatArray
+from ..outputs import json_text, output_dir
+from ..params import MapperParams
+from .args import add_force_option, add_params_options, params_from_args, positive_int
 
 __all__ = ["MIN_LINE_STEP_M", "add_lines_parser", "run_lines"]
 
@@ -124,7 +124,7 @@ def _load(args: argparse.Namespace) -> tuple[FloatArray, FloatArray | None, str]
             raise FormatError(f, None, f"'sonar_points' must be (M, n, 2), got {frames.shape}")
         return frames[: args.max_scans], walls, "trace"
     if name.endswith(".map"):
-        from .io.mobilesim import read_map
+        from ..io.mobilesim import read_map
 
         m = read_map(path)
         pts = m.points
@@ -135,7 +135,7 @@ def _load(args: argparse.Namespace) -> tuple[FloatArray, FloatArray | None, str]
             pts, label = _sample_lines(m.lines, args.line_step), "map LINES samples"
         return pts[None, :, :], m.lines, label
     if name.endswith((".log", ".log.gz", ".gz", ".clf")):
-        from .io.carmen import read_log, scan_points, sonar_like
+        from ..io.carmen import read_log, scan_points, sonar_like
 
         scans = read_log(path, max_scans=args.max_scans).scans
         if len(scans) == 0:
@@ -161,7 +161,7 @@ def _placement(args: argparse.Namespace, label: str) -> tuple[str, FloatArray | 
             t, x_s, sonar_t = z["t"], z["x_s"], z["sonar_t"]
     except (OSError, KeyError, ValueError, TypeError):
         return "unknown placement (no manifest)", None
-    from .sonar import transducer_poses, world_points
+    from ..sonar import transducer_poses, world_points
 
     units = transducer_poses([tuple(u) for u in sonar["units"]])
     idx = np.clip(np.searchsorted(t, sonar_t - 1e-9), 0, t.shape[0] - 1)
@@ -241,9 +241,9 @@ def _extract(
     """Feed the frames to the extractor; the segments (L, 4) and the metrics."""
     from tqdm import tqdm
 
-    from .mapping.hough import HoughMapper
-    from .mapping.segments import SegmentExtractor
-    from .report.segment_quality import (
+    from ..mapping.hough import HoughMapper
+    from ..mapping.segments import SegmentExtractor
+    from ..report.segment_quality import (
         consistency,
         evaluate_against_walls,
         length_scores,

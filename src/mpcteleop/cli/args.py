@@ -11,9 +11,9 @@ from __future__ import annotations
 import argparse
 import math
 
-from .config import DEFAULT_PRESET, PRESETS, load_params, preset
-from .errors import ConfigError
-from .params import SystemParams
+from ..config import DEFAULT_PRESET, PRESETS, load_params, preset
+from ..errors import ConfigError
+from ..params import SystemParams
 
 __all__ = [
     "add_force_option",

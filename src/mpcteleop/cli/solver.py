@@ -15,16 +15,16 @@ import sys
 from pathlib import Path
 from typing import Any, Literal
 
-from .cli_args import (
+from ..errors import ConfigError
+from ..outputs import json_text, output_file
+from ..params import SystemParams
+from .args import (
     add_force_option,
     add_params_options,
     non_negative_int,
     params_from_args,
     positive_int,
 )
-from .errors import ConfigError
-from .outputs import json_text, output_file
-from .params import SystemParams
 
 __all__ = ["add_bench_solver_parser", "run_bench_solver", "solver_table"]
 
@@ -92,7 +92,7 @@ def _solvers(text: str) -> list[str]:
 
 
 def _sets(text: str) -> list[str]:
-    from .avoidance.bench import SETS
+    from ..avoidance.bench import SETS
 
     sets = [s for s in text.split(",") if s]
     unknown = [s for s in sets if s not in SETS and s not in _RECORD]
@@ -124,8 +124,8 @@ def _bench(
     sets: list[str], solvers: list[str], args: argparse.Namespace, params: SystemParams
 ) -> dict[str, dict[str, dict[str, float]]]:
     """The synthetic sets, then the sets recorded from closed-loop runs."""
-    from .avoidance.bench import SETS, run_solver_bench
-    from .bench.recording import record_closed_loop
+    from ..avoidance.bench import SETS, run_solver_bench
+    from ..bench.recording import record_closed_loop
 
     synthetic = [s for s in sets if s in SETS]
     results = run_solver_bench(

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from .cli_args import add_params_options, params_from_args, start_pose
-from .errors import ConfigError
+from ..errors import ConfigError
+from .args import add_params_options, params_from_args, start_pose
 
 __all__ = ["add_drive_parser", "run_drive"]
 
@@ -40,7 +40,7 @@ def _port(text: str) -> int:
 
 def add_drive_parser(sub: Any) -> argparse.ArgumentParser:
     """Add the ``drive`` command to the subparsers ``sub``; returns its parser."""
-    from .avoidance.registry import ASSISTS
+    from ..avoidance.registry import ASSISTS
 
     p: argparse.ArgumentParser = sub.add_parser(
         "drive", help="drive the robot yourself in a browser cockpit (virtual haptic handle)"
@@ -99,14 +99,14 @@ def run_drive(args: argparse.Namespace) -> int:
     try:
         import uvicorn
 
-        from .cockpit.server import Hub, build_app
-        from .cockpit.session import DriveSession, DriveSetup, WorldChoice
+        from ..cockpit.server import Hub, build_app
+        from ..cockpit.session import DriveSession, DriveSetup, WorldChoice
     except ImportError as exc:
         raise ConfigError(
             f"drive needs the cockpit extra (pip install 'mpcteleop[cockpit]'): {exc}"
         ) from None
-    from .sim.scenarios import SCENARIOS
-    from .sim.session import resolve_world
+    from ..sim.scenarios import SCENARIOS
+    from ..sim.session import resolve_world
 
     params = params_from_args(args)
     worlds: dict[str, WorldChoice] = {name: WorldChoice(scenario=name) for name in SCENARIOS}
@@ -164,10 +164,10 @@ def _live_view(args: argparse.Namespace, params: Any) -> Any:
     """The Foxglove server ``--foxglove`` asks for (walls come with each world), or None."""
     if args.foxglove is None:
         return None
-    from .ros_cli import ros_imports
+    from .ros import ros_imports
 
     ros_imports("foxglove")
-    from .ros.live import LiveView, parse_address
+    from ..ros.live import LiveView, parse_address
 
     host, port = parse_address(args.foxglove)
     live = LiveView(params, np.zeros((0, 4)), host=host, port=port, pace=False)

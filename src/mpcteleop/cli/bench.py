@@ -14,7 +14,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .cli_args import (
+from ..data_paths import shared_data_dir
+from ..errors import ConfigError
+from .args import (
     add_params_options,
     finite_float,
     non_negative_int,
@@ -22,8 +24,6 @@ from .cli_args import (
     positive_int,
     share,
 )
-from .data_paths import shared_data_dir
-from .errors import ConfigError
 
 __all__ = ["add_bench_closed_loop_parser", "default_maps", "run_bench_closed_loop"]
 
@@ -126,14 +126,14 @@ def _maps(args: argparse.Namespace) -> tuple[str, ...]:
 
 def run_bench_closed_loop(args: argparse.Namespace) -> int:
     """Run the sweep ``args`` describes; print the summary table; return the exit code."""
-    from .avoidance.registry import ASSISTS, make_assist
-    from .bench.closed_loop import SweepConfig, run_sweep, split_method
-    from .bench.executors import make_executor
-    from .bench.summary import summary_markdown, write_summary
-    from .params import SystemParams
-    from .presets import LEVERS
-    from .sim.generator import KINDS
-    from .sim.session import check_duration
+    from ..avoidance.registry import ASSISTS, make_assist
+    from ..bench.closed_loop import SweepConfig, run_sweep, split_method
+    from ..bench.executors import make_executor
+    from ..bench.summary import summary_markdown, write_summary
+    from ..params import SystemParams
+    from ..presets import LEVERS
+    from ..sim.generator import KINDS
+    from ..sim.session import check_duration
 
     params = params_from_args(args)
     methods = list(args.methods)

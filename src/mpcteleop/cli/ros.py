@@ -20,9 +20,9 @@ import argparse
 import importlib
 from typing import Any
 
-from .cli_args import add_force_option, add_params_options, params_from_args
-from .errors import ConfigError
-from .outputs import output_dir
+from ..errors import ConfigError
+from ..outputs import output_dir
+from .args import add_force_option, add_params_options, params_from_args
 
 __all__ = ["add_export_parser", "add_replay_parser", "add_ros_option", "ros_imports"]
 
@@ -42,8 +42,8 @@ def ros_imports(*modules: str) -> None:
 
 def _export(args: argparse.Namespace) -> int:
     ros_imports()
-    from .ros.trace_export import export_trace
-    from .sim.trace import Trace
+    from ..ros.trace_export import export_trace
+    from ..sim.trace import Trace
 
     trace = Trace.load(args.run_dir)
     count = export_trace(trace, args.out, args.format, force=args.force, option="OUT")
@@ -53,8 +53,8 @@ def _export(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     ros_imports()
-    from .avoidance.registry import make_assist
-    from .ros.replay import ReplayOptions, replay_bag
+    from ..avoidance.registry import make_assist
+    from ..ros.replay import ReplayOptions, replay_bag
 
     params = params_from_args(args)
     assist = make_assist(args.assist, params)
@@ -102,7 +102,7 @@ def add_export_parser(sub: Any) -> argparse.ArgumentParser:
 
 def add_replay_parser(sub: Any) -> argparse.ArgumentParser:
     """The ``replay`` command."""
-    from .avoidance.registry import ASSISTS
+    from ..avoidance.registry import ASSISTS
 
     p: argparse.ArgumentParser = sub.add_parser(
         "replay", help="run the mapper and the assistance open loop over a recorded robot bag"

@@ -18,8 +18,8 @@ from typing import Any
 
 from numba.core import event
 
-from ._jit import CacheInfo, cache_info
-from .errors import CacheError, CacheWarning
+from .._jit import CacheInfo, cache_info
+from ..errors import CacheError, CacheWarning
 
 __all__ = ["CompileReport", "add_compile_parser", "compile_all", "run_compile"]
 
@@ -63,9 +63,9 @@ def compile_all(progress: Callable[[str], None] | None = None) -> CompileReport:
     ----------
     progress : called with each method's name before its run
     """
-    from .avoidance.registry import ASSISTS
-    from .config import preset
-    from .sim.session import RunSpec, simulate
+    from ..avoidance.registry import ASSISTS
+    from ..config import preset
+    from ..sim.session import RunSpec, simulate
 
     info = writable_cache()
     params = preset("thesis")
