@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -108,3 +109,23 @@ def test_length_scores_known_answers() -> None:
     assert math.isclose(ls.recall or 0, 1.11 / 2.06, abs_tol=0.011)
     assert math.isclose(ls.phantom_share or 0, 0.5, abs_tol=1e-9)
     assert math.isclose(ls.endpoint_error_m or 0, 0.5)  # median of 0, 0, 1, 1
+
+
+def test_the_handed_row_scores_a_carved_subset_of_the_default_extractor(shared_data: Path) -> None:
+    """What the loop hands mpc-lines (confident segments, carved, E25) only removes length
+    from the default extractor's stack: never more total length, never more phantom length,
+    and on a building map the carving does remove some."""
+    from mpcteleop.params import MapperParams
+    from mpcteleop.report.segment_bench import HANDED, simulate_map_runs
+
+    office = shared_data / "maps" / "office.map"
+    res = simulate_map_runs(
+        [office], [0], "sensor", MapperParams(extractor="default"), methods=("default", HANDED)
+    )
+    full, handed = res["default"], res[HANDED]
+    assert 0.0 < handed["total_length_m"] < full["total_length_m"]
+
+    def phantom_m(r: dict[str, float]) -> float:
+        return r["phantom_share"] * r["total_length_m"]
+
+    assert phantom_m(handed) <= phantom_m(full) + 1e-9

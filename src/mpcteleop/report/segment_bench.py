@@ -14,6 +14,11 @@ Extractors (:data:`METHODS`), all fed the same frames (a sweep of 8 sonars, or a
   LThr apart; runs of NThr points become segments ending at the projections of their
   extreme points.
 
+On simulated runs one more row, ``handed``, scores what the loop hands ``mpc-lines`` under
+the default preset (:class:`~mpcteleop.mapping.adapters.SegmentsModel`): the default
+extractor's confident segments, carved by the beams of the last sweeps (E25), after the
+last sweep of the run.
+
 Simulated runs (:func:`simulate_map_runs`): the robot drives the generator's paths on a
 MobileSim map (:func:`~mpcteleop.sim.generator.map_world`, with a planning clearance above
 the footprint radius so that it drives them without contact) at a constant speed, one sweep
@@ -39,25 +44,29 @@ from typing import Any, Literal
 import numpy as np
 
 from ..geometry import FloatArray, ray_cast
+from ..mapping.adapters import SegmentsModel
 from ..mapping.hough import HoughMapper
 from ..mapping.segments import SegmentExtractor
 from ..mapping.split_merge import split_and_merge
-from ..params import MapperParams, SonarParams
+from ..params import MapperParams, SonarParams, SystemParams
 from ..sim.generator import GeneratorParams, map_world
 from ..sonar import SonarRing, world_points
 from .segment_quality import consistency, length_scores, near_duplicate_share
 
 __all__ = [
+    "HANDED",
     "METHODS",
     "Drive",
     "drive_path",
     "opencv_segments",
+    "run_handed",
     "run_method",
     "score_log",
     "simulate_map_runs",
 ]
 
 METHODS: tuple[str, ...] = ("thesis", "default", "split-merge", "opencv")
+HANDED = "handed"  # the row of the segments the loop hands mpc-lines (module notes)
 Placement = Literal["thesis", "sensor"]
 
 
@@ -248,6 +257,21 @@ def run_method(
     return segs, secs, (ht[0] / ht[1] if ht[1] else None)
 
 
+def run_handed(
+    frames: FloatArray, poses: FloatArray, params: MapperParams, sonar: SonarParams
+) -> tuple[FloatArray, float]:
+    """The segments the loop's adapter hands ``mpc-lines`` after frames (K, n, 2) taken at
+    poses (K, 3): the default extractor with ``params``, confident segments only, carved
+    (E25); and the seconds spent."""
+    system = SystemParams(mapper=replace(params, extractor="default", carve=True), sonar=sonar)
+    model = SegmentsModel(system)
+    t0 = time.perf_counter()
+    for k in range(frames.shape[0]):
+        model.push(frames[k], poses[k])
+    segs = model.segments()
+    return segs, time.perf_counter() - t0
+
+
 def _pool(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Length-weighted pooling of per-run scores."""
     total = sum(r["total_length_m"] for r in rows)
@@ -280,11 +304,12 @@ def simulate_map_runs(
     placement: Placement,
     params: MapperParams,
     *,
-    methods: tuple[str, ...] = METHODS,
+    methods: tuple[str, ...] = (*METHODS, HANDED),
     sonar: SonarParams | None = None,
     footprint_radius_m: float = 0.25,
 ) -> dict[str, dict[str, Any]]:
-    """Pooled scores of each method on the generator's paths over the maps; module notes."""
+    """Pooled scores of each method (and of :data:`HANDED`) on the generator's paths over
+    the maps; module notes."""
     sp = replace(sonar or SonarParams(), mode=placement)
     gen = GeneratorParams(clearance_m=(footprint_radius_m + 0.1, footprint_radius_m + 0.25))
     per: dict[str, list[dict[str, Any]]] = {m: [] for m in methods}
@@ -295,15 +320,18 @@ def simulate_map_runs(
             d = drive_path(walls, np.asarray(world.path), sp, np.random.default_rng(seed))
             n_pts = int(np.isfinite(d.points).all(axis=2).sum())
             for m in methods:
-                segs, secs, _ = run_method(
-                    m,
-                    d.points,
-                    d.origins,
-                    params,
-                    sparse=True,
-                    beam_width_deg=sp.beam_width_deg,
-                    max_incidence_deg=min(90.0, sp.max_incidence_deg),
-                )
+                if m == HANDED:
+                    segs, secs = run_handed(d.points, d.poses, params, sp)
+                else:
+                    segs, secs, _ = run_method(
+                        m,
+                        d.points,
+                        d.origins,
+                        params,
+                        sparse=True,
+                        beam_width_deg=sp.beam_width_deg,
+                        max_incidence_deg=min(90.0, sp.max_incidence_deg),
+                    )
                 ls = length_scores(
                     segs,
                     walls,
