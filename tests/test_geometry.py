@@ -4,16 +4,22 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mpcteleop.geometry import (
     point_segment_distance,
+    point_segment_distance2_xy,
     point_segment_distance_thesis,
     ray_cast,
+    robot_to_world,
     segment_parameter,
+    segment_projection,
+    segment_projection_xy,
     swept_circle_fraction,
+    world_to_robot,
     wrap_angle,
 )
 
@@ -34,7 +40,9 @@ def test_distance_matches_dense_sampling(
     seg = np.array([x1, y1, x2, y2])
     d = point_segment_distance(np.array([[px, py]]), seg[None])[0, 0]
     length = math.hypot(x2 - x1, y2 - y1)
-    assert abs(d - _brute_distance(np.array([px, py]), seg)) <= length / 20000 + 1e-12
+    point = length * length <= 1e-18  # E10: a segment this short is its end point P2
+    tol = length / 20000 + 1e-12 + (length if point else 0.0)
+    assert abs(d - _brute_distance(np.array([px, py]), seg)) <= tol
 
 
 def test_vertical_horizontal_and_degenerate_segments() -> None:
@@ -44,6 +52,53 @@ def test_vertical_horizontal_and_degenerate_segments() -> None:
     np.testing.assert_allclose(d, [1.0, 2.0, math.hypot(3, 3)])
     r = segment_parameter(np.array([[1.0, 0.5]]), segs[:1])[0, 0]
     assert r == 0.25  # r = 0 at P2 = (1, 1), r = 1 at P1 = (1, -1); the point is 0.5 from P2
+
+
+@settings(max_examples=60, deadline=None)
+@given(coord, coord, coord, coord, coord, coord)
+def test_compiled_and_vectorised_projections_agree_bit_for_bit(
+    px: float, py: float, x1: float, y1: float, x2: float, y2: float
+) -> None:
+    """One arithmetic in both forms, and the closest point P2 + r (P1 - P2) is p - offset."""
+    r, ox, oy = segment_projection_xy(px, py, x1, y1, x2, y2)
+    rv, oxv, oyv = segment_projection(np.array([px, py]), np.array([x1, y1]), np.array([x2, y2]))
+    assert (r, ox, oy) == (float(rv), float(oxv), float(oyv))
+    assert 0.0 <= r <= 1.0
+    closest = np.array([x2 + r * (x1 - x2), y2 + r * (y1 - y2)])
+    np.testing.assert_allclose(closest, [px - ox, py - oy], atol=1e-12)
+    seg = np.array([x1, y1, x2, y2])
+    d = point_segment_distance(np.array([[px, py]]), seg[None])[0, 0]
+    assert point_segment_distance2_xy(px, py, seg) == ox * ox + oy * oy
+    assert d == np.hypot(ox, oy)
+
+
+def test_projection_on_a_zero_length_segment_is_its_point() -> None:
+    # E10: r = 0, the point P2, whatever the direction to p.
+    assert segment_projection_xy(1.0, 2.0, 3.0, 3.0, 3.0, 3.0) == (0.0, -2.0, -1.0)
+    r, ox, oy = segment_projection(
+        np.array([[1.0, 2.0]]), np.array([[3.0, 3.0]]), np.array([[3.0, 3.0]])
+    )
+    assert (r[0], ox[0], oy[0]) == (0.0, -2.0, -1.0)
+
+
+@numba.njit
+def _frames_compiled(c: float, s: float, x: float, y: float) -> tuple[float, float, float, float]:
+    bx, by = world_to_robot(c, s, x, y)
+    wx, wy = robot_to_world(c, s, x, y)
+    return bx, by, wx, wy
+
+
+def test_frame_rotations_invert_each_other_in_python_and_in_kernels() -> None:
+    th = 0.7
+    c, s = math.cos(th), math.sin(th)
+    assert robot_to_world(c, s, 1.0, 0.0) == (c, s)  # the robot's x axis is its heading
+    assert world_to_robot(c, s, c, s)[1] == 0.0
+    x, y = np.array([0.3, -1.0, 2.5]), np.array([-1.2, 0.4, 0.0])
+    back = world_to_robot(c, s, *robot_to_world(c, s, x, y))
+    np.testing.assert_allclose(back, (x, y), atol=1e-15)
+    for xi, yi in zip(x.tolist(), y.tolist(), strict=True):
+        py = (*world_to_robot(c, s, xi, yi), *robot_to_world(c, s, xi, yi))
+        assert _frames_compiled(c, s, xi, yi) == py
 
 
 def test_thesis_blend_overestimates_mid_wall_by_e17_amount() -> None:

@@ -16,7 +16,7 @@ from mpcteleop.avoidance.model import (
     step_matrices,
 )
 from mpcteleop.params import TeleopParams
-from mpcteleop.teleop import robot_jacobian
+from mpcteleop.teleop import felt_force_of_command, robot_jacobian
 
 THESIS = TeleopParams()
 SKEWED = TeleopParams(admittance=(0.1, 0.2, 10.0), omega=(0.2, 0.3, 0.2), w_c=2.0)
@@ -132,3 +132,17 @@ def test_decision_variable_is_the_felt_force() -> None:
         f_c = (J @ J.T @ c_d) / np.asarray(THESIS.admittance)
         assert np.allclose(f_c, J @ z)
         assert np.allclose(model.a_inv * (R @ model.ff_map @ z), J @ z)
+
+
+@pytest.mark.parametrize("teleop", [THESIS, SKEWED], ids=["thesis", "skewed"])
+def test_model_felt_force_is_the_loops(teleop: TeleopParams) -> None:
+    """(3.24), E3, E18: the MPC's ``a^-1 R(theta) ff_map z`` is what the controller's
+    :func:`felt_force_of_command` makes of ``c_d = R(theta) cd_map z``, for any weights."""
+    model = build_model(teleop, 0.2)
+    z = np.array([0.7, -0.4])
+    for th in (0.0, 0.9, -2.5):
+        c, s = math.cos(th), math.sin(th)
+        R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+        c_d = R @ model.cd_map @ z
+        want = felt_force_of_command(teleop, th, c_d)
+        np.testing.assert_allclose(model.a_inv * (R @ model.ff_map @ z), want, atol=1e-12)

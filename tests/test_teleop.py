@@ -14,7 +14,6 @@ from mpcteleop.sim.operators import ReplayOperator
 from mpcteleop.sim.world import World
 from mpcteleop.teleop import (
     felt_force,
-    felt_force_factored,
     filter_gain,
     pantograph_jacobian,
     projections,
@@ -28,6 +27,14 @@ WEIGHTS = [(1.0, 1.0), (3.0, 1.0), (0.2, 5.0)]
 def _p_theta(theta: float) -> np.ndarray:
     c, s = math.cos(theta), math.sin(theta)
     return np.array([[c * c, c * s, 0.0], [c * s, s * s, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _felt_force_pinv(
+    admittance: np.ndarray, P_uxx: np.ndarray, P_uxc: np.ndarray, c_d: np.ndarray
+) -> np.ndarray:
+    """The reference form of (3.24) with E3: ``a^-1 P_uxx^+ P_uxc c_d``, the pseudo-inverse of
+    the singular P_uxx by numpy's SVD."""
+    return np.asarray((np.linalg.pinv(P_uxx) @ (P_uxc @ c_d)) / admittance)
 
 
 @pytest.mark.parametrize("theta", THETAS)
@@ -51,15 +58,15 @@ def test_e2_numeric_check() -> None:
 
 @pytest.mark.parametrize("theta", THETAS)
 @pytest.mark.parametrize(("w_x", "w_c"), WEIGHTS)
-def test_felt_force_factored_equals_pseudo_inverse(theta: float, w_x: float, w_c: float) -> None:
+def test_felt_force_equals_pseudo_inverse(theta: float, w_x: float, w_c: float) -> None:
     a = np.array([0.1, 0.1, 10.0])
     c_d = np.array([0.3, -0.2, 0.4])
     J = robot_jacobian(theta)
     P = projections(J, J, w_x, w_c)
-    ref = felt_force(a, P.uxx, P.uxc, c_d)
-    np.testing.assert_allclose(felt_force_factored(a, J, J, w_x, w_c, P.pinv, c_d), ref, atol=1e-12)
-    if w_x == w_c:  # E3 closed form with W_xc = I
-        np.testing.assert_allclose(ref, _p_theta(theta) @ c_d / a, atol=1e-12)
+    ref = _felt_force_pinv(a, P.uxx, P.uxc, c_d)
+    np.testing.assert_allclose(felt_force(a, J, J, w_x, w_c, P.pinv, c_d), ref, atol=1e-12)
+    # E3 for the robot: (w_c / w_x) a^-1 P(theta) c_d
+    np.testing.assert_allclose(ref, (w_c / w_x) * _p_theta(theta) @ c_d / a, atol=1e-12)
 
 
 def test_filter_gain_is_exact_step_response() -> None:

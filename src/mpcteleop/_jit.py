@@ -52,6 +52,7 @@ from typing import Any, TypeVar, cast
 
 import numba
 import numpy as np
+from numba.extending import register_jitable
 
 from .errors import CacheWarning
 
@@ -62,6 +63,7 @@ __all__ = [
     "cache_info",
     "choose_cache",
     "jit",
+    "jitable",
     "prune",
     "requested_root",
     "source_key",
@@ -421,3 +423,11 @@ def jit(fn: F) -> F:
         # What numba's cache=True does (Dispatcher.enable_caching), with this module's cache.
         dispatcher._cache = _LazyCache(fn)
     return cast(F, dispatcher)
+
+
+def jitable(fn: F) -> F:
+    """``fn`` unchanged for Python callers (floats or numpy arrays), and compiled into the
+    kernels that call it (``numba.extending.register_jitable``): a helper shared by both,
+    which a :func:`jit` dispatcher would recompile for every array type it is given."""
+    register_jitable(fn)  # registers fn with numba and returns it
+    return fn

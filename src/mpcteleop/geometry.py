@@ -2,17 +2,23 @@
 
 Pure functions on arrays, SI units. Segments are ``(M, 4)`` arrays of ``x1, y1, x2, y2`` [m]
 in the world frame; points are ``(N, 2)``. Angles are counter-clockwise [rad] (REP 103).
+
+The clamped projection of a point on a segment lives here once: compiled for scalar
+kernels (:func:`segment_projection_xy`) and vectorised for numpy callers
+(:func:`segment_projection`), with the same arithmetic. So does the change between the world
+frame and the frame of a robot at heading theta (:func:`world_to_robot`,
+:func:`robot_to_world`).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ._jit import jit
+from ._jit import jit, jitable
 
 __all__ = [
     "FloatArray",
@@ -20,14 +26,19 @@ __all__ = [
     "point_segment_distance2_xy",
     "point_segment_distance_thesis",
     "ray_cast",
+    "robot_to_world",
     "segment_parameter",
+    "segment_projection",
+    "segment_projection_xy",
     "segments_near",
     "smooth_step",
     "swept_circle_fraction",
+    "world_to_robot",
     "wrap_angle",
 ]
 
 FloatArray = NDArray[np.floating[Any]]
+_V = TypeVar("_V", float, FloatArray)  # a scalar, or an array of them
 
 _DEGENERATE_M2 = 1e-18  # squared length under which a segment is a point
 
@@ -35,6 +46,38 @@ _DEGENERATE_M2 = 1e-18  # squared length under which a segment is a point
 def wrap_angle(angle: float | FloatArray) -> FloatArray:
     """Wrap angles to [-pi, pi) [rad]."""
     return np.asarray((np.asarray(angle) + math.pi) % (2.0 * math.pi) - math.pi, dtype=float)
+
+
+@jitable
+def world_to_robot(c: float | _V, s: float | _V, x: _V, y: _V) -> tuple[_V, _V]:
+    """A world-frame vector (x, y) in the frame of a robot at heading theta: ``R(theta)^T (x, y)``.
+
+    c, s : cos theta, sin theta; floats or arrays that broadcast with x, y (also in kernels).
+    """
+    return c * x + s * y, -s * x + c * y
+
+
+@jitable
+def robot_to_world(c: float | _V, s: float | _V, x: _V, y: _V) -> tuple[_V, _V]:
+    """A robot-frame vector (x, y) of a robot at heading theta in the world frame:
+    ``R(theta) (x, y)``; c, s as in :func:`world_to_robot`."""
+    return c * x - s * y, s * x + c * y
+
+
+def _projection_terms(
+    points: FloatArray, ends_1: FloatArray, ends_2: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """r of (5.12) (E10; 0 on a zero-length segment), ``p - P2`` and ``P1 - P2`` by component.
+
+    points, ends_1 (P1), ends_2 (P2) : arrays (..., 2) [m] that broadcast.
+    """
+    p, a, b = (np.asarray(v, dtype=float) for v in (points, ends_1, ends_2))
+    ex, ey = a[..., 0] - b[..., 0], a[..., 1] - b[..., 1]
+    dx, dy = p[..., 0] - b[..., 0], p[..., 1] - b[..., 1]
+    length2 = ex * ex + ey * ey
+    ok = length2 > _DEGENERATE_M2
+    r = np.where(ok, (dx * ex + dy * ey) / np.where(ok, length2, 1.0), 0.0)
+    return r, dx, dy, ex, ey
 
 
 def segment_parameter(points: FloatArray, segments: FloatArray) -> FloatArray:
@@ -55,14 +98,54 @@ def segment_parameter(points: FloatArray, segments: FloatArray) -> FloatArray:
     """
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     s = np.asarray(segments, dtype=float).reshape(-1, 4)
-    ex = s[:, 0] - s[:, 2]
-    ey = s[:, 1] - s[:, 3]
+    return _projection_terms(p[:, None, :], s[None, :, 0:2], s[None, :, 2:4])[0]
+
+
+def segment_projection(
+    points: FloatArray, ends_1: FloatArray, ends_2: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Clamped projection of points on segments, (5.12) with r clamped to [0, 1]; E10.
+
+    The vectorised :func:`segment_projection_xy`, with the same arithmetic (the same bits for
+    finite input; a NaN r stays NaN here, the kernel clamps it to 0): the closest point
+    of segment P1 P2 to p is ``P2 + r (P1 - P2)``, and ``(ox, oy) = (p - P2) - r (P1 - P2)``
+    the offset from it to p, whose norm is the distance (5.13)-(5.16).
+
+    Parameters
+    ----------
+    points, ends_1 (P1), ends_2 (P2) : arrays (..., 2) [m] that broadcast to one shape S
+
+    Returns
+    -------
+    r, ox, oy : arrays of shape S [-, m, m]
+    """
+    r, dx, dy, ex, ey = _projection_terms(points, ends_1, ends_2)
+    r = np.clip(r, 0.0, 1.0)
+    return r, dx - r * ex, dy - r * ey
+
+
+@jit
+def segment_projection_xy(
+    px: float, py: float, x1: float, y1: float, x2: float, y2: float
+) -> tuple[float, float, float]:
+    """Clamped projection of the point p on the segment P1 P2, (5.12) with r clamped to [0, 1].
+
+    ``r = ((p - P2) . (P1 - P2)) / |P1 - P2|^2`` (E10: r = 1 at P1, r = 0 at P2, and 0 on a
+    zero-length segment); the closest point is ``P2 + r (P1 - P2)``. The compiled scalar form
+    of :func:`segment_projection`, for kernels.
+
+    Returns
+    -------
+    r [-]; ox, oy : ``(p - P2) - r (P1 - P2)``, the offset from the closest point to p [m],
+    whose norm is the distance (5.13)-(5.16)
+    """
+    ex, ey = x1 - x2, y1 - y2
+    dx, dy = px - x2, py - y2
     length2 = ex * ex + ey * ey
-    dx = p[:, 0:1] - s[None, :, 2]
-    dy = p[:, 1:2] - s[None, :, 3]
-    safe = np.where(length2 > _DEGENERATE_M2, length2, 1.0)
-    r = (dx * ex + dy * ey) / safe
-    return np.where(length2 > _DEGENERATE_M2, r, 0.0)
+    r = 0.0
+    if length2 > _DEGENERATE_M2:
+        r = min(1.0, max(0.0, (dx * ex + dy * ey) / length2))
+    return r, dx - r * ex, dy - r * ey
 
 
 def point_segment_distance(points: FloatArray, segments: FloatArray) -> FloatArray:
@@ -82,11 +165,8 @@ def point_segment_distance(points: FloatArray, segments: FloatArray) -> FloatArr
     """
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     s = np.asarray(segments, dtype=float).reshape(-1, 4)
-    r = np.clip(segment_parameter(p, s), 0.0, 1.0)
-    # Closest point r P1 + (1 - r) P2 of (5.12).
-    cx = s[None, :, 2] + r * (s[None, :, 0] - s[None, :, 2])
-    cy = s[None, :, 3] + r * (s[None, :, 1] - s[None, :, 3])
-    return np.asarray(np.hypot(p[:, 0:1] - cx, p[:, 1:2] - cy))
+    _, ox, oy = segment_projection(p[:, None, :], s[None, :, 0:2], s[None, :, 2:4])
+    return np.asarray(np.hypot(ox, oy))
 
 
 def smooth_step(r: FloatArray, sharpness: float = 100.0) -> FloatArray:
@@ -186,13 +266,8 @@ def segments_near(segments: FloatArray, centre: FloatArray, reach: float) -> Flo
 def point_segment_distance2_xy(px: float, py: float, seg: FloatArray) -> float:
     """Squared exact distance from one point to one segment, (5.13) with E10's r clamped
     to [0, 1] [m^2]; the compiled scalar form of :func:`point_segment_distance`."""
-    ex, ey = seg[0] - seg[2], seg[1] - seg[3]
-    length2 = ex * ex + ey * ey
-    r = 0.0
-    if length2 > _DEGENERATE_M2:
-        r = min(1.0, max(0.0, ((px - seg[2]) * ex + (py - seg[3]) * ey) / length2))
-    cx, cy = px - (seg[2] + r * ex), py - (seg[3] + r * ey)
-    return float(cx * cx + cy * cy)
+    _, ox, oy = segment_projection_xy(px, py, seg[0], seg[1], seg[2], seg[3])
+    return float(ox * ox + oy * oy)
 
 
 @jit

@@ -135,6 +135,7 @@ def world_points(
     x = p[0] + s * np.cos(heading)
     y = p[1] + s * np.sin(heading)
     if mode == "sensor":
+        # robot_to_world of geometry, inlined: the position is added before the -s term
         c, si = math.cos(p[2]), math.sin(p[2])
         x = x + c * u[:, 0] - si * u[:, 1]
         y = y + si * u[:, 0] + c * u[:, 1]
@@ -251,6 +252,7 @@ class SonarRing:
         x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
         c, s = math.cos(theta), math.sin(theta)
         u = self._units[due]
+        # robot_to_world of geometry, inlined: the position is added before the -s term
         origin_x = x + c * u[:, 0] - s * u[:, 1]
         origin_y = y + s * u[:, 0] + c * u[:, 1]
         n_rays = self._offsets.shape[0]

@@ -26,8 +26,8 @@ __all__ = [
     "TeleopState",
     "controller_tick",
     "felt_force",
-    "felt_force_factored",
     "felt_force_of_command",
+    "felt_velocity",
     "filter_gain",
     "master_velocity_command",
     "operator_force_for_command",
@@ -144,40 +144,28 @@ def projections(J_s: FloatArray, J_c: FloatArray, w_x: float, w_c: float) -> Pro
     return Projections(uxx=uxx, uxc=uxc, nxx=np.eye(n) - uxx, pinv=pinv, full=full)
 
 
-def felt_force(
-    admittance: FloatArray, P_uxx: FloatArray, P_uxc: FloatArray, c_d: FloatArray
-) -> FloatArray:
-    """Force the operator feels from the autonomous command, (3.24): ``a^-1 P_uxx^+ P_uxc c_d``.
-
-    P_uxx is singular for the robot (it cannot move sideways), so its inverse is read as the
-    Moore-Penrose pseudo-inverse (E3); with W_xc = I this is ``a^-1 P(theta) c_d``. This is
-    the reference form; the loop uses :func:`felt_force_factored`, equal to it.
-    """
-    return np.asarray((np.linalg.pinv(P_uxx) @ (P_uxc @ c_d)) / admittance)
-
-
 @jit
-def felt_force_factored(
-    admittance: FloatArray,
-    J_s: FloatArray,
-    J_c: FloatArray,
-    w_x: float,
-    w_c: float,
-    pinv: FloatArray,
-    c_d: FloatArray,
+def felt_velocity(
+    J_s: FloatArray, J_c: FloatArray, w_x: float, w_c: float, pinv: FloatArray, c_d: FloatArray
 ) -> FloatArray:
-    """(3.24) with E3, through the factors of P_uxx instead of an SVD.
+    """``P_uxx^+ P_uxc c_d`` of (3.24) with E3: the felt force before the admittance a^-1.
 
+    P_uxx is singular for the robot (it cannot move sideways), so its inverse is the
+    Moore-Penrose pseudo-inverse (E3), taken through the factors of P_uxx instead of an SVD.
     With ``M = J_sc^T W^2 J_sc`` (3.18), ``P_uxx = J_s (w_x M^{-1}) J_s^T``. For J_s of full
     column rank its pseudo-inverse is ``J_s^{+T} (M / w_x) J_s^+`` with
     ``J_s^+ = (J_s^T J_s)^{-1} J_s^T`` (the four Penrose conditions hold), and
     ``P_uxc c_d = J_s pinv_c c_d``, so ``P_uxx^+ P_uxc c_d = J_s^{+T} (M / w_x) pinv_c c_d``.
+    For the robot (J_c = J_s of (3.26)) this is ``(w_c / w_x) P(theta) c_d``.
 
     Parameters
     ----------
-    admittance : (3,) a
     J_s, J_c : (3, n_s) task Jacobians; w_x, w_c : task weights (3.19)
     pinv : (n_s, 6) J_sc^dagger of (3.18); c_d : (3,) autonomous command
+
+    Returns
+    -------
+    (3,) [m/s, m/s, rad/s]
     """
     n = J_s.shape[0]
     jt = np.ascontiguousarray(J_s.T)
@@ -186,7 +174,38 @@ def felt_force_factored(
     m_over_wx = (w_x * _matmul(jt, J_s) + w_c * _matmul(ct, J_c)) / w_x
     u = _matmul(np.ascontiguousarray(pinv[:, n:]), c_d.reshape(-1, 1))  # pinv_c c_d
     f = _matmul(np.ascontiguousarray(j_plus.T), _matmul(m_over_wx, u))
-    return f[:, 0] / admittance
+    return f[:, 0]
+
+
+@jit
+def felt_force(
+    admittance: FloatArray,
+    J_s: FloatArray,
+    J_c: FloatArray,
+    w_x: float,
+    w_c: float,
+    pinv: FloatArray,
+    c_d: FloatArray,
+) -> FloatArray:
+    """Force the operator feels from the autonomous command, (3.24) with E3:
+    ``f_c = a^-1 P_uxx^+ P_uxc c_d``, for the robot ``(w_c / w_x) a^-1 P(theta) c_d``.
+
+    Computed through the factors of P_uxx (:func:`felt_velocity`). The loop
+    (:func:`controller_tick`) and the replay (:func:`felt_force_of_command`) call it; the
+    MPC rotates its map at theta = 0 (:func:`mpcteleop.avoidance.model.build_model`). The
+    SVD reference form lives in the tests.
+
+    Parameters
+    ----------
+    admittance : (3,) a
+    J_s, J_c : (3, n_s) task Jacobians; w_x, w_c : task weights (3.19)
+    pinv : (n_s, 6) J_sc^dagger of (3.18); c_d : (3,) autonomous command
+
+    Returns
+    -------
+    (3,) f_c [N, N, N m]
+    """
+    return felt_velocity(J_s, J_c, w_x, w_c, pinv, c_d) / admittance
 
 
 def filter_gain(cutoff_rad_s: float, dt_s: float) -> float:
@@ -293,7 +312,7 @@ def controller_tick(
         gains, k_h, 0.0, uxx, uxc, new[2], zero, x_m, x_s, new[0], new[1], c_d
     )
     qd_s_des = _matmul(pinv, np.concatenate((xd_s_des, c_d)).reshape(-1, 1))[:, 0]
-    f_c = felt_force_factored(gains[0], J, J, w_x, w_c, pinv, c_d)
+    f_c = felt_force(gains[0], J, J, w_x, w_c, pinv, c_d)
     filt_out[:, :] = new
     out[0:3] = xd_m_des
     out[3:5] = qd_s_des
@@ -309,9 +328,7 @@ def felt_force_of_command(p: TeleopParams, theta: float, c_d: FloatArray) -> Flo
     J = robot_jacobian(float(theta))
     _, _, pinv = projection_blocks(J, J, p.w_x, p.w_c)
     a = np.asarray(p.admittance, dtype=float)
-    return np.asarray(
-        felt_force_factored(a, J, J, p.w_x, p.w_c, pinv, np.asarray(c_d, dtype=float))
-    )
+    return np.asarray(felt_force(a, J, J, p.w_x, p.w_c, pinv, np.asarray(c_d, dtype=float)))
 
 
 def operator_force_for_command(p: TeleopParams, theta: float, qd: FloatArray) -> FloatArray:

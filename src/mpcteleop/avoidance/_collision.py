@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._jit import jit
-from ..geometry import FloatArray
+from ..geometry import FloatArray, segment_projection_xy
 
 __all__ = ["Arrays", "IntArray"]
 
@@ -33,14 +33,13 @@ def _distance(
         ex, ey = (px - o[0], py - o[1]) if kind == 0 else (px - o[2], py - o[3])
         d = math.hypot(ex, ey)
         return (d, ex / d, ey / d) if d > 1e-12 else (d, 1.0, 0.0)
+    if not thesis:
+        _, ex, ey = segment_projection_xy(px, py, o[0], o[1], o[2], o[3])
+        d = math.hypot(ex, ey)
+        return (d, ex / d, ey / d) if d > 1e-12 else (d, -(o[1] - o[3]), o[0] - o[2])
     ux, uy = o[0] - o[2], o[1] - o[3]  # P1 - P2
     L2 = ux * ux + uy * uy
-    r = ((px - o[2]) * ux + (py - o[3]) * uy) / L2  # E10: r = 1 at P1, 0 at P2
-    if not thesis:
-        t = min(1.0, max(0.0, r))
-        ex, ey = px - o[2] - t * ux, py - o[3] - t * uy
-        d = math.hypot(ex, ey)
-        return (d, ex / d, ey / d) if d > 1e-12 else (d, -uy, ux)
+    r = ((px - o[2]) * ux + (py - o[3]) * uy) / L2  # (5.12) unclamped, E10: 1 at P1, 0 at P2
     d1 = max(math.hypot(px - o[0], py - o[1]), 1e-12)
     d2 = max(math.hypot(px - o[2], py - o[3]), 1e-12)
     a, b = o[1] - o[3], o[2] - o[0]  # (5.17), E9
@@ -147,10 +146,8 @@ def _cull_kernel(
             math.isfinite(x1) and math.isfinite(y1) and math.isfinite(x2) and math.isfinite(y2)
         ):
             continue
-        ux, uy = x1 - x2, y1 - y2
-        L2 = ux * ux + uy * uy
-        t = 0.0 if L2 <= 1e-18 else min(1.0, max(0.0, ((cx - x2) * ux + (cy - y2) * uy) / L2))
-        d = math.hypot(cx - x2 - t * ux, cy - y2 - t * uy)
+        _, ox, oy = segment_projection_xy(cx, cy, x1, y1, x2, y2)
+        d = math.hypot(ox, oy)
         if d <= reach:
             keep[n], dist[n] = j, d
             n += 1

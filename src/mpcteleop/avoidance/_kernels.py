@@ -14,7 +14,7 @@ import numba
 import numpy as np
 
 from .._jit import jit
-from ..geometry import FloatArray
+from ..geometry import FloatArray, robot_to_world
 from ._collision import Arrays, _collision
 from .model import _rollout_kernel, _rotated_matrices, _theta_sequence, fill_general_matrices
 
@@ -41,6 +41,22 @@ def _predict(z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays, iso: bool, with
 
 
 @jit
+def _felt_map(
+    c: float, s: float, ff: FloatArray, a_inv: FloatArray, K: FloatArray, d2f: FloatArray
+) -> None:
+    """The felt force (3.24), E3, per unit z at heading theta: ``a^-1 R(theta) ff`` into
+    K[:, :2], and its derivative in theta ``a^-1 R'(theta) ff`` into d2f[:2, :2, 2] and
+    d2f[:2, 2, :2] (c, s = cos theta, sin theta; ff the model's map at theta = 0, E18)."""
+    for col in range(2):
+        r0, r1 = robot_to_world(c, s, ff[0, col], ff[1, col])
+        K[0, col] = a_inv[0] * r0
+        K[1, col] = a_inv[1] * r1
+        K[2, col] = a_inv[2] * ff[2, col]
+        d2f[0, col, 2] = d2f[0, 2, col] = -a_inv[0] * r1
+        d2f[1, col, 2] = d2f[1, 2, col] = a_inv[1] * r0
+
+
+@jit
 def _felt(
     z: FloatArray,
     i: int,
@@ -61,18 +77,11 @@ def _felt(
         for b in range(3):
             for e in range(3):
                 d2f[a, b, e] = 0.0
-    for col in range(2):
-        r0 = c * ff[0, col] - s * ff[1, col]
-        r1 = s * ff[0, col] + c * ff[1, col]
-        dfdu[0, col] = a_inv[0] * r0
-        dfdu[1, col] = a_inv[1] * r1
-        dfdu[2, col] = a_inv[2] * ff[2, col]
-        d2f[0, col, 2] = d2f[0, 2, col] = -a_inv[0] * r1
-        d2f[1, col, 2] = d2f[1, 2, col] = a_inv[1] * r0
+    _felt_map(c, s, ff, a_inv, dfdu, d2f)
     b0 = ff[0, 0] * z[2 * i] + ff[0, 1] * z[2 * i + 1]
     b1 = ff[1, 0] * z[2 * i] + ff[1, 1] * z[2 * i + 1]
     b2 = ff[2, 0] * z[2 * i] + ff[2, 1] * z[2 * i + 1]
-    rb0, rb1 = c * b0 - s * b1, s * b0 + c * b1
+    rb0, rb1 = robot_to_world(c, s, b0, b1)
     f[0], f[1], f[2] = a_inv[0] * rb0, a_inv[1] * rb1, a_inv[2] * b2
     dfdu[0, 2], dfdu[1, 2], dfdu[2, 2] = -a_inv[0] * rb1, a_inv[1] * rb0, 0.0
     d2f[0, 2, 2], d2f[1, 2, 2] = -a_inv[0] * rb0, -a_inv[1] * rb1
@@ -228,15 +237,11 @@ def _starts(mdl: Arrays, pb: Arrays, zf: FloatArray, zb: FloatArray) -> None:
     for q in range(2 * k):
         zf[q], zb[q] = 0.0, 0.0
     _theta_sequence(x0, fhat, zf, mdl[0], mdl[1], mdl[4], thetas)
-    K = np.empty((3, 2))
+    K, d2f = np.empty((3, 2)), np.empty((3, 3, 3))
     for i in range(k):
         for brake in range(2):
             th = x0[2] if brake == 1 else thetas[i]
-            c, s = math.cos(th), math.sin(th)
-            for col in range(2):  # K = a^-1 R(theta) ff: f_c per unit z (3.24), E3
-                K[0, col] = a_inv[0] * (c * ff[0, col] - s * ff[1, col])
-                K[1, col] = a_inv[1] * (s * ff[0, col] + c * ff[1, col])
-                K[2, col] = a_inv[2] * ff[2, col]
+            _felt_map(math.cos(th), math.sin(th), ff, a_inv, K, d2f)  # f_c per unit z
             fh = fhat[i]
             nf = math.sqrt(fh[0] ** 2 + fh[1] ** 2 + fh[2] ** 2)
             for ncol in range(2, 0, -1):  # the whole range, else the torque alone

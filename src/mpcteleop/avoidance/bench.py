@@ -22,7 +22,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..geometry import FloatArray, point_segment_distance, ray_cast
+from ..geometry import FloatArray, point_segment_distance, ray_cast, world_to_robot
 from ..params import MpcParams, SystemParams, TeleopParams
 from .base import Observation, Status
 from .model import build_model, rollout
@@ -134,8 +134,8 @@ def make_episodes(
 
 
 def _body(c_d: FloatArray, theta: float) -> FloatArray:
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([c * c_d[0] + s * c_d[1], -s * c_d[0] + c * c_d[1], c_d[2]])
+    x, y = world_to_robot(math.cos(theta), math.sin(theta), float(c_d[0]), float(c_d[1]))
+    return np.array([x, y, c_d[2]])
 
 
 def _run(

@@ -42,7 +42,7 @@ import time
 
 import numpy as np
 
-from ..geometry import FloatArray
+from ..geometry import FloatArray, world_to_robot
 from ..params import ForceFieldParams, SystemParams
 from .base import AssistCommand, Envelope, Observation, ObstacleModel, Status
 from .stop_zones import finite_points, operator_forward_command
@@ -127,7 +127,7 @@ class ForceField:
         p = self.params
         c_xy, n_active = repulsion(obs.x_s[:2], obs.points, p, self.envelope)
         th = float(obs.x_s[2])
-        lateral = -math.sin(th) * float(c_xy[0]) + math.cos(th) * float(c_xy[1])
+        _, lateral = world_to_robot(math.cos(th), math.sin(th), float(c_xy[0]), float(c_xy[1]))
         u = operator_forward_command(obs, 1.0)  # only its sign matters
         sense = -1.0 if u < 0.0 else 1.0
         c_th = float(

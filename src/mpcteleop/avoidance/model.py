@@ -24,9 +24,9 @@ import numpy as np
 from scipy.linalg import expm, expm_frechet
 
 from .._jit import jit
-from ..geometry import FloatArray
+from ..geometry import FloatArray, robot_to_world
 from ..params import TeleopParams
-from ..teleop import projections, robot_jacobian
+from ..teleop import felt_velocity, projections, robot_jacobian
 
 __all__ = [
     "ClosedLoopModel",
@@ -96,7 +96,8 @@ class ClosedLoopModel:
     Ad0, Bd0 : (6, 6) ZOH matrices at theta = 0
     KA, KB : (6, 6) ``G Ad0 - Ad0 G`` and ``G Bd0 - Bd0 G``: d/dtheta in the rotated frame
     cd_map : (3, 2) c_d in the robot frame per unit of z [m/s per N, rad/s per N m]
-    ff_map : (3, 2) ``P_uxx^+ P_uxc cd_map`` (3.24), E3, robot frame
+    ff_map : (3, 2) ``P_uxx^+ P_uxc cd_map`` (3.24), E3, robot frame, by
+        :func:`~mpcteleop.teleop.felt_velocity`
     a_inv : (3,) the inverse admittance [N/(m/s), N/(m/s), N m/(rad/s)]
     gen : (28,) ``P_uxx(0), P_uxc(0)`` (row-major), a, Omega, C, k_h, T_s: the data of
         :func:`fill_general_matrices`
@@ -127,7 +128,10 @@ def build_model(teleop: TeleopParams, step_s: float) -> ClosedLoopModel:
     J0 = robot_jacobian(0.0)
     proj0 = projections(J0, J0, teleop.w_x, teleop.w_c)
     a_inv = 1.0 / np.asarray(teleop.admittance, dtype=float)
-    felt = np.linalg.pinv(proj0.uxx) @ proj0.uxc @ J0  # per unit (v, omega), E3
+    felt = np.column_stack([  # (3.24) per unit (v, omega) at theta = 0, E3
+        felt_velocity(J0, J0, teleop.w_x, teleop.w_c, proj0.pinv, np.ascontiguousarray(col))
+        for col in J0.T
+    ])  # fmt: skip
     scale = 1.0 / np.linalg.norm(a_inv[:, None] * felt, axis=0)
     a, om = teleop.admittance, teleop.omega
     iso = math.isclose(a[0], a[1], rel_tol=1e-12) and math.isclose(om[0], om[1], rel_tol=1e-12)
@@ -178,16 +182,10 @@ def _sandwich(M0: FloatArray, c: float, s: float, out: FloatArray) -> None:
         for j in range(6):
             out[i, j] = M0[i, j]
     for p in range(0, 6, 3):
-        for j in range(6):
-            r0 = out[p, j]
-            r1 = out[p + 1, j]
-            out[p, j] = c * r0 - s * r1
-            out[p + 1, j] = s * r0 + c * r1
-        for j in range(6):
-            c0 = out[j, p]
-            c1 = out[j, p + 1]
-            out[j, p] = c * c0 - s * c1
-            out[j, p + 1] = s * c0 + c * c1
+        for j in range(6):  # rows: R out
+            out[p, j], out[p + 1, j] = robot_to_world(c, s, out[p, j], out[p + 1, j])
+        for j in range(6):  # columns: out R^T
+            out[j, p], out[j, p + 1] = robot_to_world(c, s, out[j, p], out[j, p + 1])
 
 
 @jit
@@ -302,7 +300,7 @@ def _rollout_kernel(
         b0 = cd_map[0, 0] * z[2 * i] + cd_map[0, 1] * z[2 * i + 1]
         b1 = cd_map[1, 0] * z[2 * i] + cd_map[1, 1] * z[2 * i + 1]
         U[0], U[1], U[2] = fhat[i, 0], fhat[i, 1], fhat[i, 2]
-        U[3], U[4] = c * b0 - s * b1, s * b0 + c * b1
+        U[3], U[4] = robot_to_world(c, s, b0, b1)
         U[5] = cd_map[2, 0] * z[2 * i] + cd_map[2, 1] * z[2 * i + 1]
         Ad, Bd = Ads[i], Bds[i]
         for r in range(6):
@@ -326,8 +324,8 @@ def _rollout_kernel(
                     acc += Ad[r, j] * jac[i, j, q]
                 jac[i + 1, r, q] = acc
         for col in range(2):
-            m0, m1 = cd_map[0, col], cd_map[1, col]
-            e3, e4, e5 = c * m0 - s * m1, s * m0 + c * m1, cd_map[2, col]
+            e3, e4 = robot_to_world(c, s, cd_map[0, col], cd_map[1, col])
+            e5 = cd_map[2, col]
             for r in range(6):
                 jac[i + 1, r, 2 * i + col] += Bd[r, 3] * e3 + Bd[r, 4] * e4 + Bd[r, 5] * e5
 

@@ -25,7 +25,7 @@ from typing import Literal
 
 import numpy as np
 
-from ..geometry import FloatArray
+from ..geometry import FloatArray, robot_to_world, segment_projection
 from ..params import MpcParams
 from ._collision import Arrays, IntArray, _collision, _cull_kernel
 from ._kernels import (
@@ -344,10 +344,8 @@ def nearest_point(problem: MpcProblem) -> FloatArray | None:
     o, p = problem.obstacles[0], problem.x0[:2]  # sorted by distance (the culling)
     if problem.kind == "points":
         return np.array(o, dtype=float)
-    e = o[:2] - o[2:]
-    L2 = float(e @ e)
-    t = 0.0 if L2 <= 1e-18 else min(1.0, max(0.0, float((p - o[2:]) @ e) / L2))
-    return np.asarray(o[2:] + t * e, dtype=float)
+    r, _, _ = segment_projection(p, o[:2], o[2:])
+    return np.asarray(o[2:] + r * (o[:2] - o[2:]), dtype=float)
 
 
 def first_command(problem: MpcProblem, z: FloatArray) -> FloatArray:
@@ -355,8 +353,8 @@ def first_command(problem: MpcProblem, z: FloatArray) -> FloatArray:
     th, m = float(problem.x0[2]), problem.model.cd_map
     z0, z1 = float(z[0]), float(z[1])
     b0, b1 = m[0, 0] * z0 + m[0, 1] * z1, m[1, 0] * z0 + m[1, 1] * z1
-    c, s = math.cos(th), math.sin(th)
-    return np.array([c * b0 - s * b1, s * b0 + c * b1, m[2, 0] * z0 + m[2, 1] * z1])
+    x, y = robot_to_world(math.cos(th), math.sin(th), b0, b1)
+    return np.array([x, y, m[2, 0] * z0 + m[2, 1] * z1])
 
 
 def commands(problem: MpcProblem, z: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -368,6 +366,6 @@ def commands(problem: MpcProblem, z: FloatArray) -> tuple[FloatArray, FloatArray
     th = ws[0]
     zz = z.reshape(-1, 2)
     b = zz @ problem.model.cd_map.T  # (k, 3) robot frame
-    c, s = np.cos(th), np.sin(th)
-    cd = np.stack([c * b[:, 0] - s * b[:, 1], s * b[:, 0] + c * b[:, 1], b[:, 2]], axis=1)
+    x, y = robot_to_world(np.cos(th), np.sin(th), b[:, 0], b[:, 1])
+    cd = np.stack([x, y, b[:, 2]], axis=1)
     return cd, ws[5][1:, :3].copy()

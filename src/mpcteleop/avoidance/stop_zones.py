@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import FloatArray
+from ..geometry import FloatArray, world_to_robot
 from ..params import StopZonesParams, SystemParams, TeleopParams
 from .base import AssistCommand, Envelope, Observation, ObstacleModel, Status
 
@@ -181,9 +181,7 @@ class StopZones:
             return 1.0, 0
         x, y, th = (float(v) for v in obs.x_s[:3])
         c, s = math.cos(th), math.sin(th)
-        dx, dy = pts[:, 0] - x, pts[:, 1] - y
-        ahead = c * dx + s * dy  # robot frame
-        side = -s * dx + c * dy
+        ahead, side = world_to_robot(c, s, pts[:, 0] - x, pts[:, 1] - y)
         in_lane = (np.abs(side) <= radius + p.side_margin_m) & (ahead >= 0.0)
         n_stop = int(np.count_nonzero(in_lane & (ahead <= radius + p.stop_distance_m)))
         n_slow = int(np.count_nonzero(in_lane & (ahead <= radius + p.slowdown_distance_m)))

@@ -83,6 +83,7 @@ def place(template: FloatArray, pose: FloatArray) -> FloatArray:
     """Robot-frame points (P, 2) or segments (S, 4) moved to ``pose`` (3,) [m, m, rad]."""
     c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
     xy = template.reshape(-1, 2)
+    # robot_to_world of geometry, inlined: the position is added before the -s term
     world = np.column_stack([
         float(pose[0]) + c * xy[:, 0] - s * xy[:, 1],
         float(pose[1]) + s * xy[:, 0] + c * xy[:, 1],

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from .._jit import jit as _jit
+from ..geometry import segment_projection_xy
 from ._stack_grid import (
     C_CLOCK,
     C_DISCARDED,
@@ -93,15 +94,7 @@ def _vote(px: float, py: float, h: int, lthr2: float, cint: Any, cf: Any) -> Non
             cf[h, 8] = d2  # Rd = (P2 - P1).(P2 - P1)
             cf[h, 9] = 0.0  # Ld
     else:  # lines 18-29: distance to the cell's current segment [LE, RE] (E11)
-        ex = cf[h, 4] - cf[h, 6]
-        ey = cf[h, 5] - cf[h, 7]
-        l2 = ex * ex + ey * ey
-        dx = px - cf[h, 6]
-        dy = py - cf[h, 7]
-        r = (dx * ex + dy * ey) / l2 if l2 > 1e-18 else 0.0
-        r = min(max(r, 0.0), 1.0)
-        qx = dx - r * ex
-        qy = dy - r * ey
+        _, qx, qy = segment_projection_xy(px, py, cf[h, 4], cf[h, 5], cf[h, 6], cf[h, 7])
         if qx * qx + qy * qy < lthr2:
             cint[h, 1] = a + 1
             prod = (px - cf[h, 0]) * (cf[h, 2] - cf[h, 0]) + (py - cf[h, 1]) * (cf[h, 3] - cf[h, 1])

@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..geometry import FloatArray, point_segment_distance
+from ..geometry import FloatArray, point_segment_distance, segment_projection
 
 __all__ = [
     "LengthScores",
@@ -194,13 +194,8 @@ def _near_any(points: FloatArray, segments: FloatArray, tol: float) -> NDArray[n
         pt = np.repeat(np.arange(q.shape[0]), n)
         cand = seg_id[np.repeat(first, n) + np.arange(pt.size) - np.repeat(np.cumsum(n) - n, n)]
         ss = s[cand]
-        e = ss[:, 0:2] - ss[:, 2:4]
-        l2 = (e * e).sum(axis=1)
-        rel = q[pt] - ss[:, 2:4]
-        r = np.clip((rel * e).sum(axis=1) / np.where(l2 > 1e-18, l2, 1.0), 0.0, 1.0)
-        r = np.where(l2 > 1e-18, r, 0.0)  # E10: r = 0 is P2 on a degenerate segment
-        d = rel - r[:, None] * e
-        ok = (d * d).sum(axis=1) <= tol * tol
+        _, ox, oy = segment_projection(q[pt], ss[:, 0:2], ss[:, 2:4])
+        ok = ox * ox + oy * oy <= tol * tol
         near[a + pt[ok]] = True
     return near
 

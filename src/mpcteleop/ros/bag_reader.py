@@ -24,7 +24,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 
 from ..errors import BagError
-from ..geometry import FloatArray
+from ..geometry import FloatArray, robot_to_world
 from ..params import SystemParams
 from ..teleop import operator_force_for_command
 from .frames import to_base, yaw_of
@@ -201,12 +201,10 @@ def read_recording(
             pose_ns.append(_stamp(msg))
             p, q, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
             th = yaw_of(q.z, q.w, q.x, q.y)
-            c, s = math.cos(th), math.sin(th)
             pose.append((p.x, p.y, th))
             # The twist is in the child frame (base_link, REP 105): rotate it to the world.
-            xd.append(
-                (c * tw.linear.x - s * tw.linear.y, s * tw.linear.x + c * tw.linear.y, tw.angular.z)
-            )
+            vx, vy = robot_to_world(math.cos(th), math.sin(th), tw.linear.x, tw.linear.y)
+            xd.append((vx, vy, tw.angular.z))
         if not pose_ns:
             raise BagError(f"{bag}: topic {pose_topic} has no messages")
         pose_ns_a = np.asarray(pose_ns, dtype=np.int64)

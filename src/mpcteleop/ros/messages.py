@@ -17,7 +17,7 @@ import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from ..geometry import FloatArray
+from ..geometry import FloatArray, world_to_robot
 
 __all__ = ["Messages", "ros1_typestore", "ros2_typestore", "stamp_ns"]
 
@@ -117,11 +117,11 @@ class Messages:
     def odometry(self, ns: int, pose: Sequence[float], xd_world: Sequence[float]) -> Msg:
         """nav_msgs/Odometry: pose in ``odom``, twist in ``base_link`` (REP 105)."""
         x, y, th = (float(v) for v in pose)
-        c, s = math.cos(th), math.sin(th)
         vx, vy, w = (float(v) for v in xd_world)
+        bx, by = world_to_robot(math.cos(th), math.sin(th), vx, vy)
         cov = self._no_covariance
         twist = self.t["geometry_msgs/msg/Twist"](
-            linear=self.vector(c * vx + s * vy, -s * vx + c * vy), angular=self.vector(0.0, 0.0, w)
+            linear=self.vector(bx, by), angular=self.vector(0.0, 0.0, w)
         )
         return self.t["nav_msgs/msg/Odometry"](
             header=self.header(ns, "odom"),

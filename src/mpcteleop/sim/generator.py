@@ -134,6 +134,7 @@ def _length(path: FloatArray) -> float:
 def _box(cx: float, cy: float, hx: float, hy: float, angle: float = 0.0) -> list[list[float]]:
     """The four sides of a rectangle of half sizes hx, hy [m] centred at (cx, cy)."""
     c, s = math.cos(angle), math.sin(angle)
+    # robot_to_world of geometry, inlined: the position is added before the -s term
     corners = [(cx + c * x - s * y, cy + s * x + c * y) for x, y in _corners(hx, hy)]
     return [[*corners[i], *corners[(i + 1) % 4]] for i in range(4)]
 

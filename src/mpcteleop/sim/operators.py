@@ -33,7 +33,7 @@ import numpy as np
 from .._input import MAX_FORCE_N, MAX_REPLAY_TIME_S, MAX_TORQUE_N_M, read_text
 from .._jit import jit
 from ..errors import FormatError
-from ..geometry import FloatArray
+from ..geometry import FloatArray, robot_to_world, segment_projection
 from ..params import OperatorParams
 
 __all__ = [
@@ -152,9 +152,8 @@ def _project_progress(path: FloatArray, s_cum: FloatArray, p: FloatArray, s_min:
     """
     a, b = path[:-1], path[1:]
     ab = b - a
-    length2 = np.maximum((ab * ab).sum(axis=1), 1e-18)
-    length = np.sqrt(length2)
-    r = np.clip(((p - a) * ab).sum(axis=1) / length2, 0.0, 1.0)
+    length = np.sqrt(np.maximum((ab * ab).sum(axis=1), 1e-18))  # > 0 at a repeated waypoint
+    r, _, _ = segment_projection(p, b, a)  # r = 0 at a, 1 at b
     s = s_cum[:-1] + r * length
     s = np.clip(s, s_min, s_min + _PROGRESS_WINDOW_M)
     s = np.clip(s, s_cum[:-1], s_cum[1:])  # stay on each leg
@@ -295,8 +294,8 @@ class CarelessOperator:
             err = _unwrap_near(heading, float(view.x_s[2])) - float(view.x_s[2])
             lim = self.params.force_limit[2]
             tau = max(-lim, min(lim, self.params.stiffness[2] * err / view.scaling[2]))
-        c, s = math.cos(heading), math.sin(heading)
-        return OperatorAction(force=np.array([c * fx - s * fy, s * fx + c * fy, tau]))
+        wx, wy = robot_to_world(math.cos(heading), math.sin(heading), fx, fy)
+        return OperatorAction(force=np.array([wx, wy, tau]))
 
 
 _CSV_HEADER = ("t", "f_x", "f_y", "tau")
