@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from mpcteleop.avoidance.base import Envelope, Observation, Status
-from mpcteleop.avoidance.cbf import CbfFilter, solve_scalar_qp
-from mpcteleop.avoidance.force_field import ForceField, repulsion
+from mpcteleop.avoidance.baselines.cbf import CbfFilter, solve_scalar_qp
+from mpcteleop.avoidance.baselines.force_field import ForceField, repulsion
+from mpcteleop.avoidance.baselines.stop_zones import SpeedResponse, StopZones, time_to_collision
 from mpcteleop.avoidance.registry import make_assist
-from mpcteleop.avoidance.stop_zones import SpeedResponse, StopZones, time_to_collision
 from mpcteleop.config import params_from_mapping
 from mpcteleop.errors import ConfigError
 from mpcteleop.params import CbfParams, ForceFieldParams, StopZonesParams, SystemParams

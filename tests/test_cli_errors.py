@@ -209,7 +209,7 @@ def test_default_preset_everywhere_but_reproduce() -> None:
 def test_bench_solver_runs_with_the_chosen_parameters(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import mpcteleop.avoidance.bench as bench
+    import mpcteleop.bench.solver as bench
 
     seen: dict[str, Any] = {}
 

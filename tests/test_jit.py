@@ -124,7 +124,7 @@ def _append(path: Path, text: str) -> None:
 def test_key_ignores_modules_that_compile_nothing(package_copy: Path) -> None:
     before = source_key(package_copy)
     assert before == source_key() and re.fullmatch(r"[0-9a-f]{16}", before)
-    for name in ("report/html.py", "cli/main.py", "params.py", "avoidance/problem.py"):
+    for name in ("report/html.py", "cli/main.py", "params.py", "avoidance/mpc/problem.py"):
         _append(package_copy / name, "\n# an edit\n")
     assert source_key(package_copy) == before
 

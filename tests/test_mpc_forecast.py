@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mpcteleop.avoidance.forecast import forecast_and_bound, forecast_bound, forecast_force
+from mpcteleop.avoidance.mpc.forecast import forecast_and_bound, forecast_bound, forecast_force
 
 STEPS = np.arange(1, 6) * 0.2
 

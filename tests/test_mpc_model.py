@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from mpcteleop.avoidance.model import (
+from mpcteleop.avoidance.mpc.model import (
     build_model,
     continuous_matrices,
     discretise,

@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from mpcteleop.avoidance import problem as mp
-from mpcteleop.avoidance._qp import _qp_solve
+from mpcteleop.avoidance.mpc import problem as mp
 from mpcteleop.avoidance.base import Observation, Status
-from mpcteleop.avoidance.bench import make_episodes, run_solver_bench
-from mpcteleop.avoidance.model import build_model
-from mpcteleop.avoidance.mpc import MpcAssistance
-from mpcteleop.avoidance.problem_io import load_problems, save_problems
-from mpcteleop.avoidance.reference import solve_slsqp
-from mpcteleop.avoidance.sqp import SqpSettings, solve_sqp
+from mpcteleop.avoidance.mpc._qp import _qp_solve
+from mpcteleop.avoidance.mpc.assistance import MpcAssistance
+from mpcteleop.avoidance.mpc.model import build_model
+from mpcteleop.avoidance.mpc.reference import solve_slsqp
+from mpcteleop.avoidance.mpc.sqp import SqpSettings, solve_sqp
+from mpcteleop.bench.problem_io import load_problems, save_problems
+from mpcteleop.bench.solver import make_episodes, run_solver_bench
 from mpcteleop.params import MpcParams, SystemParams, TeleopParams
 
 PARAMS = SystemParams()

@@ -197,7 +197,7 @@ def test_bench_solver_json_is_checked_before_the_work(tmp_path: Path) -> None:
 def test_bench_solver_json_survives_a_failed_run(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import mpcteleop.avoidance.bench as bench
+    import mpcteleop.bench.solver as bench
 
     target = tmp_path / "b.json"
     target.write_text("{}\n")

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from mpcteleop.avoidance.base import Observation
-from mpcteleop.avoidance.mpc import MpcAssistance
-from mpcteleop.avoidance.unseen import field_of_view_half_rad, unseen_obstacles
+from mpcteleop.avoidance.mpc.assistance import MpcAssistance
+from mpcteleop.avoidance.mpc.unseen import field_of_view_half_rad, unseen_obstacles
 from mpcteleop.config import preset
 from mpcteleop.geometry import point_segment_distance
 from mpcteleop.sonar import transducer_poses

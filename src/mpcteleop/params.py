@@ -449,7 +449,7 @@ class SimParams:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class SolverParams:
-    """Tuning of the production SQP of :mod:`mpcteleop.avoidance.sqp` (no thesis values).
+    """Tuning of the production SQP of :mod:`mpcteleop.avoidance.mpc.sqp` (no thesis values).
 
     max_iter : SQP iterations per solve (warm starts refine at the next solve)
     n_select : obstacle constraints per step in each QP (the nearest ones)
@@ -491,7 +491,7 @@ class SolverParams:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ForceFieldParams:
-    """The ``force-field`` baseline (:mod:`mpcteleop.avoidance.force_field`; no thesis
+    """The ``force-field`` baseline (:mod:`mpcteleop.avoidance.baselines.force_field`; no thesis
     values). Its collision radius and command bound are the system's, shared by every
     assistance (:class:`mpcteleop.avoidance.base.Envelope`).
 
@@ -524,7 +524,7 @@ class ForceFieldParams:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class CbfParams:
-    """The ``cbf`` baseline (:mod:`mpcteleop.avoidance.cbf`; no thesis values); radius and
+    """The ``cbf`` baseline (:mod:`mpcteleop.avoidance.baselines.cbf`; no thesis values); radius and
     command bound as for :class:`ForceFieldParams`.
 
     Attributes
@@ -555,7 +555,7 @@ class CbfParams:
 @dataclass(frozen=True, slots=True, kw_only=True)
 class StopZonesParams:
     """The ``stop-zones`` baseline, Nav2 Collision Monitor models
-    (:mod:`mpcteleop.avoidance.stop_zones`; no thesis values); radius and command bound as
+    (:mod:`mpcteleop.avoidance.baselines.stop_zones`; no thesis values); radius and command bound as
     for :class:`ForceFieldParams`.
 
     Attributes

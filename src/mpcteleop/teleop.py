@@ -192,7 +192,7 @@ def felt_force(
 
     Computed through the factors of P_uxx (:func:`felt_velocity`). The loop
     (:func:`controller_tick`) and the replay (:func:`felt_force_of_command`) call it; the
-    MPC rotates its map at theta = 0 (:func:`mpcteleop.avoidance.model.build_model`). The
+    MPC rotates its map at theta = 0 (:func:`mpcteleop.avoidance.mpc.model.build_model`). The
     SVD reference form lives in the tests.
 
     Parameters

@@ -7,16 +7,16 @@ from collections.abc import Callable
 from ..errors import ConfigError
 from ..params import SystemParams
 from .base import Assistance, NoAssistance
-from .cbf import CbfFilter
-from .force_field import ForceField
-from .stop_zones import StopZones
+from .baselines.cbf import CbfFilter
+from .baselines.force_field import ForceField
+from .baselines.stop_zones import StopZones
 
 __all__ = ["ASSISTS", "make_assist"]
 
 
 def _mpc(obstacles: str) -> Callable[[SystemParams], Assistance]:
     def build(params: SystemParams) -> Assistance:
-        from .mpc import MpcAssistance
+        from .mpc.assistance import MpcAssistance
 
         return MpcAssistance(params, obstacles=obstacles)
 

@@ -1,6 +1,6 @@
 """``mpcteleop bench solver``: the MPC solvers timed on the same problems in one run.
 
-Problem sets: the synthetic near-wall sets of :mod:`mpcteleop.avoidance.bench` (10 and 40
+Problem sets: the synthetic near-wall sets of :mod:`mpcteleop.bench.solver` (10 and 40
 segments, a 10,000-segment map for the culling, 240 points = 30 sweeps x 8 sonars), plus
 problems recorded from closed-loop runs of the built-in scenarios near walls
 (``rec-segments`` from ``corner`` and ``arena`` with ``mpc-lines``, ``rec-points`` from
@@ -92,7 +92,7 @@ def _solvers(text: str) -> list[str]:
 
 
 def _sets(text: str) -> list[str]:
-    from ..avoidance.bench import SETS
+    from ..bench.solver import SETS
 
     sets = [s for s in text.split(",") if s]
     unknown = [s for s in sets if s not in SETS and s not in _RECORD]
@@ -124,8 +124,8 @@ def _bench(
     sets: list[str], solvers: list[str], args: argparse.Namespace, params: SystemParams
 ) -> dict[str, dict[str, dict[str, float]]]:
     """The synthetic sets, then the sets recorded from closed-loop runs."""
-    from ..avoidance.bench import SETS, run_solver_bench
     from ..bench.recording import record_closed_loop
+    from ..bench.solver import SETS, run_solver_bench
 
     synthetic = [s for s in sets if s in SETS]
     results = run_solver_bench(

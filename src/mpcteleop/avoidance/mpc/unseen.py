@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ..geometry import FloatArray
+from ...geometry import FloatArray
 
 __all__ = ["field_of_view_half_rad", "place", "unseen_obstacles", "unseen_template"]
 

@@ -37,9 +37,9 @@ import time
 
 import numpy as np
 
-from ..geometry import FloatArray
-from ..params import CbfParams, SystemParams
-from .base import AssistCommand, Envelope, Observation, ObstacleModel, Status
+from ...geometry import FloatArray
+from ...params import CbfParams, SystemParams
+from ..base import AssistCommand, Envelope, Observation, ObstacleModel, Status
 from .stop_zones import SpeedResponse, finite_points, operator_forward_command
 
 __all__ = ["CbfFilter", "CbfParams", "solve_scalar_qp"]

@@ -23,10 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm, expm_frechet
 
-from .._jit import jit
-from ..geometry import FloatArray, robot_to_world
-from ..params import TeleopParams
-from ..teleop import felt_velocity, projections, robot_jacobian
+from ..._jit import jit
+from ...geometry import FloatArray, robot_to_world
+from ...params import TeleopParams
+from ...teleop import felt_velocity, projections, robot_jacobian
 
 __all__ = [
     "ClosedLoopModel",

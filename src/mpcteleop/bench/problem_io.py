@@ -18,11 +18,11 @@ from typing import Literal
 
 import numpy as np
 
+from ..avoidance.base import Observation
 from ..config import params_from_mapping, params_to_dict
 from ..errors import FormatError
 from ..geometry import FloatArray
 from ..params import SystemParams
-from .base import Observation
 
 __all__ = ["Recording", "load_problems", "save_problems"]
 

@@ -29,10 +29,10 @@ from typing import Literal
 
 import numpy as np
 
-from ..geometry import FloatArray
-from ..params import MpcParams, SystemParams, TeleopParams
-from ..sonar import transducer_poses
-from .base import (
+from ...geometry import FloatArray
+from ...params import MpcParams, SystemParams, TeleopParams
+from ...sonar import transducer_poses
+from ..base import (
     STATUS_NAMES,
     AssistCommand,
     Observation,

@@ -12,8 +12,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .._jit import jit
-from ..geometry import FloatArray, segment_projection_xy
+from ..._jit import jit
+from ...geometry import FloatArray, segment_projection_xy
 
 __all__ = ["Arrays", "IntArray"]
 

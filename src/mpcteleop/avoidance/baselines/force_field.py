@@ -42,9 +42,9 @@ import time
 
 import numpy as np
 
-from ..geometry import FloatArray, world_to_robot
-from ..params import ForceFieldParams, SystemParams
-from .base import AssistCommand, Envelope, Observation, ObstacleModel, Status
+from ...geometry import FloatArray, world_to_robot
+from ...params import ForceFieldParams, SystemParams
+from ..base import AssistCommand, Envelope, Observation, ObstacleModel, Status
 from .stop_zones import finite_points, operator_forward_command
 
 __all__ = ["ForceField", "ForceFieldParams", "repulsion"]

@@ -19,8 +19,8 @@ from typing import Literal
 
 import numpy as np
 
-from .._jit import jit
-from ..geometry import FloatArray
+from ..._jit import jit
+from ...geometry import FloatArray
 
 __all__ = ["forecast_and_bound", "forecast_bound", "forecast_force", "history_needed_s"]
 

@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 
-from .._jit import jit
-from ..geometry import FloatArray
+from ..._jit import jit
+from ...geometry import FloatArray
 from ._collision import IntArray
 
 __all__: list[str] = []

@@ -13,8 +13,8 @@ import math
 import numba
 import numpy as np
 
-from .._jit import jit
-from ..geometry import FloatArray, robot_to_world
+from ..._jit import jit
+from ...geometry import FloatArray, robot_to_world
 from ._collision import Arrays, _collision
 from .model import _rollout_kernel, _rotated_matrices, _theta_sequence, fill_general_matrices
 

@@ -41,9 +41,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import FloatArray, world_to_robot
-from ..params import StopZonesParams, SystemParams, TeleopParams
-from .base import AssistCommand, Envelope, Observation, ObstacleModel, Status
+from ...geometry import FloatArray, world_to_robot
+from ...params import StopZonesParams, SystemParams, TeleopParams
+from ..base import AssistCommand, Envelope, Observation, ObstacleModel, Status
 
 __all__ = [
     "SpeedResponse",

@@ -17,8 +17,8 @@ import math
 import numpy as np
 from scipy.optimize import minimize
 
-from ..geometry import FloatArray
-from .base import Status
+from ...geometry import FloatArray
+from ..base import Status
 from .problem import Evaluation, MpcProblem, evaluate, objective
 from .sqp import SolveResult
 

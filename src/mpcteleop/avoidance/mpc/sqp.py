@@ -33,13 +33,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._jit import jit
-from ..geometry import FloatArray
-from ..params import SolverParams
+from ..._jit import jit
+from ...geometry import FloatArray
+from ...params import SolverParams
+from ..base import Status
 from ._collision import Arrays, IntArray, _collision, _collision_rows_at
 from ._kernels import N_HARD, _cost, _hard, _merit, _predict, fill_general
 from ._qp import _clip_block, _dot, _qp_hessian, _qp_two_phase
-from .base import Status
 from .problem import MpcProblem, kernel_arrays
 
 __all__ = ["SolveResult", "SqpSettings", "solve_sqp"]

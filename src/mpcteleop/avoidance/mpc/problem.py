@@ -25,8 +25,9 @@ from typing import Literal
 
 import numpy as np
 
-from ..geometry import FloatArray, robot_to_world, segment_projection
-from ..params import MpcParams
+from ...geometry import FloatArray, robot_to_world, segment_projection
+from ...params import MpcParams
+from ..base import Observation
 from ._collision import Arrays, IntArray, _collision, _cull_kernel
 from ._kernels import (
     N_HARD,
@@ -37,7 +38,6 @@ from ._kernels import (
     _starts,
     fill_general,
 )
-from .base import Observation
 from .forecast import forecast_and_bound
 from .model import ClosedLoopModel, _theta_sequence, fill_general_matrices
 

@@ -22,13 +22,13 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ..avoidance.base import Observation, Status
+from ..avoidance.mpc.assistance import MpcAssistance
+from ..avoidance.mpc.model import build_model, rollout
+from ..avoidance.mpc.problem import build_problem, objective, violations
+from ..avoidance.mpc.sqp import SqpSettings
 from ..geometry import FloatArray, point_segment_distance, ray_cast, world_to_robot
 from ..params import MpcParams, SystemParams, TeleopParams
-from .base import Observation, Status
-from .model import build_model, rollout
-from .mpc import MpcAssistance
-from .problem import build_problem, objective, violations
-from .sqp import SqpSettings
 
 __all__ = ["SETS", "make_episodes", "run_solver_bench"]
 
