@@ -9,8 +9,8 @@ from typing import Literal
 import numpy as np
 import pytest
 
-from mpcteleop.avoidance.mpc import problem as mp
 from mpcteleop.avoidance.base import Observation
+from mpcteleop.avoidance.mpc import problem as mp
 from mpcteleop.avoidance.mpc.model import build_model
 from mpcteleop.avoidance.mpc.sqp import solve_sqp
 from mpcteleop.geometry import point_segment_distance, point_segment_distance_thesis

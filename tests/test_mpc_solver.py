@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from mpcteleop.avoidance.mpc import problem as mp
 from mpcteleop.avoidance.base import Observation, Status
+from mpcteleop.avoidance.mpc import problem as mp
 from mpcteleop.avoidance.mpc._qp import _qp_solve
 from mpcteleop.avoidance.mpc.assistance import MpcAssistance
 from mpcteleop.avoidance.mpc.model import build_model
