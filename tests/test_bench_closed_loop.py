@@ -192,3 +192,20 @@ def test_methods_at_presets_run_with_their_own_parameters() -> None:
     assert split_method("mpc-lines@default~fast-resolve") == ("mpc-lines", "default~fast-resolve")
     with pytest.raises(ConfigError, match="names a preset"):
         replace(config, method_params={})
+
+
+def test_a_rare_collision_reads_as_a_count_not_a_rounded_zero() -> None:
+    """One collided run in 200 is shown as 1/200 and 0.5 %, with its Wilson interval, whose
+    lower end is above 0: the table must not round it to a 0 % that reads as none."""
+    from mpcteleop.bench.summary import summary_markdown
+
+    recs = [
+        {"method": "m", "case_seed": i, "collisions": int(i == 7), "goal_reached": i < 100}
+        for i in range(200)
+    ]
+    table = summary_markdown(summarize(recs, ["m"]))
+    row = next(line for line in table.splitlines() if line.startswith("| m | 200 |"))
+    lo = wilson_interval(1, 200)["lo"]
+    assert lo is not None and lo > 0.0
+    assert f"1/200, 0.5 [{100 * lo:.1f}," in row
+    assert "100/200, 50.0 [" in row

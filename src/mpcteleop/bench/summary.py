@@ -44,7 +44,7 @@ _REFERENCES = ("none", "force-field")
 def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> dict[str, float | None]:
     """Share k / n with its Wilson score interval (95 % by default)."""
     if n == 0:
-        return {"value": None, "lo": None, "hi": None}
+        return {"value": None, "lo": None, "hi": None, "k": 0, "n": 0}
     p = k / n
     den = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / den
@@ -54,6 +54,8 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> dict[str, f
         "value": p,
         "lo": min(p, max(0.0, centre - half)),
         "hi": max(p, min(1.0, centre + half)),
+        "k": k,
+        "n": n,
     }
 
 
@@ -169,6 +171,15 @@ def _fmt(ci: dict[str, Any], digits: int = 2, pct: bool = False) -> str:
     return f"{v * scale:.{digits}f} [{lo * scale:.{digits}f}, {hi * scale:.{digits}f}]{unit}"
 
 
+def _rate(ci: dict[str, Any]) -> str:
+    """A share as ``k/n`` with its percentage and interval: a 1 in 200 reads as such, not
+    as a rounded 0 %."""
+    if ci["value"] is None:
+        return "-"
+    lo, hi = 100.0 * ci["lo"], 100.0 * ci["hi"]
+    return f"{ci['k']}/{ci['n']}, {100.0 * ci['value']:.1f} [{lo:.1f}, {hi:.1f}] %"
+
+
 def summary_markdown(summary: dict[str, Any], title: str = "Closed-loop benchmark") -> str:
     """The tables of ``summary`` as Markdown (values with [95 % CI])."""
     methods = summary["methods"]
@@ -176,7 +187,7 @@ def summary_markdown(summary: dict[str, Any], title: str = "Closed-loop benchmar
     lines = [f"# {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for m, e in methods.items():
         cells = [m, str(e["runs"])]
-        cells += [_fmt(e[k], 0, pct=True) for k in RATES]
+        cells += [_rate(e[k]) for k in RATES]
         cells += [_fmt(e[k], 3 if k.endswith("_m") else 2) for k in MEANS]
         lines.append("| " + " | ".join(cells) + " |")
     kinds = sorted({k for v in summary["by_kind"].values() for k in v})
@@ -184,7 +195,7 @@ def summary_markdown(summary: dict[str, Any], title: str = "Closed-loop benchmar
         lines += ["", "## Collision rate by world kind", ""]
         lines += ["| method | " + " | ".join(kinds) + " |", "|" + "---|" * (len(kinds) + 1)]
         for m, per in summary["by_kind"].items():
-            row = [_fmt(per[k]["collided"], 0, pct=True) if k in per else "-" for k in kinds]
+            row = [_rate(per[k]["collided"]) if k in per else "-" for k in kinds]
             lines.append(f"| {m} | " + " | ".join(row) + " |")
     lines += _ablation_lines(summary)
     lines += _fault_lines(summary)
@@ -207,8 +218,8 @@ def _ablation_lines(summary: dict[str, Any]) -> list[str]:
     out += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for key, row in rows.items():
         e = summary["methods"][key]
-        cells = [row["assist"], row["lever"], _fmt(e["collided"], 0, pct=True)]
-        cells += [_fmt(e["goal_reached"], 0, pct=True), _fmt(e["f_c_mean_n"])]
+        cells = [row["assist"], row["lever"], _rate(e["collided"])]
+        cells += [_rate(e["goal_reached"]), _fmt(e["f_c_mean_n"])]
         cells += [_fmt(row["goal_reached"], 2), _fmt(row["f_c_mean_n"], 2)]
         out.append("| " + " | ".join(cells) + " |")
     return out
@@ -224,9 +235,7 @@ def _fault_lines(summary: dict[str, Any]) -> list[str]:
     out += ["| method | " + " | ".join(faults) + " |", "|" + "---|" * (len(faults) + 1)]
     for m, by in per.items():
         cells = [
-            f"{_fmt(by[f]['collided'], 0, pct=True)} / {_fmt(by[f]['goal_reached'], 0, pct=True)}"
-            if f in by
-            else "-"
+            f"{_rate(by[f]['collided'])} / {_rate(by[f]['goal_reached'])}" if f in by else "-"
             for f in faults
         ]
         out.append(f"| {m} | " + " | ".join(cells) + " |")
