@@ -14,9 +14,7 @@ Tolerances: the reference's exponential (Taylor series with scaling and squaring
 scipy's (Pade) agree to about 1e-15 of the matrix norm; every other quantity is a short
 chain of arithmetic on them, so values are compared at a relative 1e-9 with an absolute
 floor of 1e-12 (in the unit of the quantity) for values near zero. The forecast is a
-least-squares fit, compared at 1e-10 N: the project sums powers of raw times, which loses
-a factor of about ``t^2 / spread`` of precision (1e-12 N at t = 2 s, the latest solve time
-of the random cases; the strict xfail below records 2e-5 N an hour into a run).
+least-squares fit, compared at 1e-10 N.
 """
 
 from __future__ import annotations
@@ -29,10 +27,10 @@ import mpc_reference as ref
 import numpy as np
 import pytest
 
-from mpcteleop.avoidance import problem as mp
 from mpcteleop.avoidance.base import Observation
-from mpcteleop.avoidance.forecast import forecast_and_bound
-from mpcteleop.avoidance.model import (
+from mpcteleop.avoidance.mpc import problem as mp
+from mpcteleop.avoidance.mpc.forecast import forecast_and_bound
+from mpcteleop.avoidance.mpc.model import (
     ClosedLoopModel,
     build_model,
     continuous_matrices,
@@ -40,7 +38,7 @@ from mpcteleop.avoidance.model import (
     rollout,
     step_matrices,
 )
-from mpcteleop.avoidance.sqp import solve_sqp
+from mpcteleop.avoidance.mpc.sqp import solve_sqp
 from mpcteleop.params import MpcParams, TeleopParams
 from mpcteleop.teleop import felt_force_of_command, projections, robot_jacobian
 
@@ -507,13 +505,12 @@ def test_reference_projections_are_those_of_the_notes() -> None:
     assert ref.command_scale(t) == pytest.approx((0.1, 10.0), rel=1e-15)
 
 
-@pytest.mark.xfail(strict=True, reason="forecast.py fits with raw sums of t and t^2")
 def test_forecast_keeps_its_precision_late_in_a_run() -> None:
     """(4.7) an hour into a run: the least-squares line as exact rational arithmetic gives it.
 
-    ``_forecast_kernel`` forms ``sum t^2 - n tbar^2`` from raw times; at t = 3600 s this
-    cancels about 13 digits (the window's spread of t is 0.2 s), and the forecast is off by
-    about 1e-5 N (1e-3 N at 10 h). The centred sums of the reference stay near 1e-12.
+    Sums of raw t and t^2 would cancel about 13 digits at t = 3600 s (the window's spread
+    of t is 0.2 s) and put the forecast off by about 1e-5 N (1e-3 N at 10 h); the kernel
+    sums times relative to the newest sample, as the reference's centred sums do.
     """
     from fractions import Fraction
 

@@ -48,18 +48,21 @@ def _forecast_kernel(
     sft, fl = np.zeros(3), np.zeros(3)
     for a in range(3):
         bound[a] = threshold[a]
+    # Times are taken relative to the newest sample: sums of raw t and t^2 would cancel
+    # about 13 digits an hour into a run (a 0.2 s window at t = 3600 s).
     for j in range(times.shape[0]):
         tj = times[j]
         if not (math.isfinite(tj) and math.isfinite(f[j, 0] + f[j, 1] + f[j, 2])):
             continue
         if tj < last - window_s:
             continue
+        rel = tj - last
         n += 1
-        st += tj
-        stt += tj * tj
+        st += rel
+        stt += rel * rel
         for a in range(3):
             sf[a] += f[j, a]
-            sft[a] += f[j, a] * tj
+            sft[a] += f[j, a] * rel
             bound[a] = max(bound[a], abs(f[j, a]))
             if tj == last:
                 fl[a] = f[j, a]
@@ -75,7 +78,7 @@ def _forecast_kernel(
     for a in range(3):
         slope = (sft[a] - tm * sf[a]) / spread  # [N/s]
         for i in range(k):
-            out[i, a] = sf[a] / n + (t_s + step_s * (i + 1) - tm) * slope
+            out[i, a] = sf[a] / n + (t_s - last + step_s * (i + 1) - tm) * slope
 
 
 def forecast_and_bound(

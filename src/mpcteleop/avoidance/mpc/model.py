@@ -120,8 +120,14 @@ class ClosedLoopModel:
 def build_model(teleop: TeleopParams, step_s: float) -> ClosedLoopModel:
     """Precompute the model (4.3)-(4.5), (4.14) at theta = 0; see E2, E3, E4, E7, E18.
 
-    The scaling of z makes each column of ``a^-1 ff_map`` a unit vector, so z is the felt
-    force in the robot frame (N forward, N m torque).
+    The scaling of z makes each column of ``a^-1 ff_map`` a unit vector at theta = 0, so z
+    is the felt force in the robot frame (N forward, N m torque) when a_x = a_y; with
+    a_x != a_y the felt force per unit of z_f varies with the heading (0.5 at pi/2 for
+    a = (0.1, 0.2)), and the cost and bounds use the true f_c.
+
+    The step indexing of (4.7), which as printed starts from an undefined X(t + T_s), is
+    read as (4.25) and the cost's labels use it: the forecast f_hat(t + i T_s) acts over
+    [t + (i - 1) T_s, t + i T_s], with theta taken at the start of that step.
     """
     A0, B0 = continuous_matrices(teleop, 0.0)
     Ad0, Bd0 = discretise(A0, B0, step_s)

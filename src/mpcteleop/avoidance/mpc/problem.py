@@ -214,7 +214,8 @@ def new_workspace(problem: MpcProblem) -> Arrays:
 
 @dataclass(frozen=True, slots=True)
 class Evaluation:
-    """Everything about one plan, with every obstacle (no pre-selection).
+    """Everything about one plan, with every obstacle the culling of :func:`build_problem`
+    kept (no per-step pre-selection; the culling is exact for plans within (4.11)).
 
     cost : H(z) of (4.21); grad (2k,); hess (2k, 2k) exact
     hard : (9k,) normalised speed/turn/force constraints (<= 0 is feasible); hard_jac (9k, 2k)
