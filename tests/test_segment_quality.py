@@ -111,21 +111,28 @@ def test_length_scores_known_answers() -> None:
     assert math.isclose(ls.endpoint_error_m or 0, 0.5)  # median of 0, 0, 1, 1
 
 
-def test_the_handed_row_scores_a_carved_subset_of_the_default_extractor(shared_data: Path) -> None:
-    """What the loop hands mpc-lines (confident segments, carved, E25) only removes length
-    from the default extractor's stack: never more total length, never more phantom length,
-    and on a building map the carving does remove some."""
+def test_carving_only_removes_length_from_what_the_loop_hands(shared_data: Path) -> None:
+    """The ``handed`` row under the default preset (Table 5.3's stack, carved, E25) against
+    the same stack uncarved: never more total length, never more phantom length, and on a
+    building map the carving does remove some."""
+    from dataclasses import replace
+
     from mpcteleop.params import MapperParams
+    from mpcteleop.presets import default_params
     from mpcteleop.report.segment_bench import HANDED, simulate_map_runs
 
     office = shared_data / "maps" / "office.map"
-    res = simulate_map_runs(
-        [office], [0], "sensor", MapperParams(extractor="default"), methods=("default", HANDED)
-    )
-    full, handed = res["default"], res[HANDED]
-    assert 0.0 < handed["total_length_m"] < full["total_length_m"]
+    mapper = default_params().mapper
+    assert mapper.carve
+
+    def handed(m: MapperParams) -> dict[str, float]:
+        res = simulate_map_runs([office], [0], "sensor", m, methods=(HANDED,), handed_mapper=m)
+        return res[HANDED]
+
+    carved, whole = handed(mapper), handed(replace(mapper, carve=False))
+    assert 0.0 < carved["total_length_m"] < whole["total_length_m"]
 
     def phantom_m(r: dict[str, float]) -> float:
         return r["phantom_share"] * r["total_length_m"]
 
-    assert phantom_m(handed) <= phantom_m(full) + 1e-9
+    assert phantom_m(carved) <= phantom_m(whole) + 1e-9

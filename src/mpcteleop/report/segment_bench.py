@@ -15,9 +15,9 @@ Extractors (:data:`METHODS`), all fed the same frames (a sweep of 8 sonars, or a
   extreme points.
 
 On simulated runs one more row, ``handed``, scores what the loop hands ``mpc-lines`` under
-the default preset (:class:`~mpcteleop.mapping.adapters.SegmentsModel`): the default
-extractor's confident segments, carved by the beams of the last sweeps (E25), after the
-last sweep of the run.
+the default preset (:class:`~mpcteleop.mapping.adapters.SegmentsModel` with the preset's
+mapper parameters: Table 5.3's stack, carved by the beams of the last sweeps, E25), after
+the last sweep of the run.
 
 Simulated runs (:func:`simulate_map_runs`): the robot drives the generator's paths on a
 MobileSim map (:func:`~mpcteleop.sim.generator.map_world`, with a planning clearance above
@@ -49,6 +49,7 @@ from ..mapping.hough import HoughMapper
 from ..mapping.segments import SegmentExtractor
 from ..mapping.split_merge import split_and_merge
 from ..params import MapperParams, SonarParams, SystemParams
+from ..presets import default_params
 from ..sim.generator import GeneratorParams, map_world
 from ..sonar import SonarRing, world_points
 from .segment_quality import consistency, length_scores, near_duplicate_share
@@ -258,13 +259,11 @@ def run_method(
 
 
 def run_handed(
-    frames: FloatArray, poses: FloatArray, params: MapperParams, sonar: SonarParams
+    frames: FloatArray, poses: FloatArray, mapper: MapperParams, sonar: SonarParams
 ) -> tuple[FloatArray, float]:
-    """The segments the loop's adapter hands ``mpc-lines`` after frames (K, n, 2) taken at
-    poses (K, 3): the default extractor with ``params``, confident segments only, carved
-    (E25); and the seconds spent."""
-    system = SystemParams(mapper=replace(params, extractor="default", carve=True), sonar=sonar)
-    model = SegmentsModel(system)
+    """The segments the loop's adapter, with ``mapper``, hands ``mpc-lines`` after frames
+    (K, n, 2) taken at poses (K, 3); and the seconds spent."""
+    model = SegmentsModel(SystemParams(mapper=mapper, sonar=sonar))
     t0 = time.perf_counter()
     for k in range(frames.shape[0]):
         model.push(frames[k], poses[k])
@@ -307,9 +306,11 @@ def simulate_map_runs(
     methods: tuple[str, ...] = (*METHODS, HANDED),
     sonar: SonarParams | None = None,
     footprint_radius_m: float = 0.25,
+    handed_mapper: MapperParams | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Pooled scores of each method (and of :data:`HANDED`) on the generator's paths over
-    the maps; module notes."""
+    """Pooled scores of each method (and of :data:`HANDED`, with ``handed_mapper``, default
+    the default preset's) on the generator's paths over the maps; module notes."""
+    handed = handed_mapper or default_params().mapper
     sp = replace(sonar or SonarParams(), mode=placement)
     gen = GeneratorParams(clearance_m=(footprint_radius_m + 0.1, footprint_radius_m + 0.25))
     per: dict[str, list[dict[str, Any]]] = {m: [] for m in methods}
@@ -321,7 +322,7 @@ def simulate_map_runs(
             n_pts = int(np.isfinite(d.points).all(axis=2).sum())
             for m in methods:
                 if m == HANDED:
-                    segs, secs = run_handed(d.points, d.poses, params, sp)
+                    segs, secs = run_handed(d.points, d.poses, handed, sp)
                 else:
                     segs, secs, _ = run_method(
                         m,
