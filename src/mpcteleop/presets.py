@@ -5,6 +5,12 @@ runs. ``default`` starts from it and departs where held-out sweeps showed the th
 colliding or stalling (THESIS_NOTES E20-E23). Each departure is one *lever* below, with its
 reason; nothing else differs. ``default~NAME`` is the default with lever NAME left at the
 thesis value: the ablation of ``mpcteleop bench closed-loop --ablation``.
+
+Not a lever: the segment extractor. The loop keeps Table 5.3's stack (``mapper.extractor =
+"thesis"``) and carves it; the default extractor of :mod:`mpcteleop.mapping.segments`, far
+better on maps (precision 0.92 against 0.38 on the MobileSim maps), gave ``mpc-lines`` no
+gain in closed loop (60 train cases: goal 28 against 28, one collision against none, 0.76 N
+against 0.56 N), so it serves ``mpcteleop lines`` and map building.
 """
 
 from __future__ import annotations
