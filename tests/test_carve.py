@@ -103,7 +103,7 @@ def test_the_simulated_ring_never_carves_the_walls_it_sees() -> None:
 def test_the_adapter_hands_out_carved_segments_and_keeps_the_stack() -> None:
     params = preset("default")
     assert params.mapper.carve
-    params = replace(params, mapper=replace(params.mapper, extractor="thesis"))
+    params = replace(params, mapper=replace(params.mapper, extractor="thesis", echo_points=False))
     model = SegmentsModel(params)
     phantom = np.array([[1.0, -1.0, 1.0, 1.0]])
     model.stored = lambda: phantom.copy()  # type: ignore[method-assign]

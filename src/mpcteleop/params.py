@@ -272,6 +272,12 @@ class MapperParams:
     segments handed to the MPC lose every part that the inner cone (half-angle
     ``carve_half_angle_deg``) of a beam of the last ``carve_sweeps`` sweeps saw through,
     nearer than its echo minus ``carve_range_tol_m`` (:mod:`mpcteleop.mapping.carve`).
+
+    Unexplained echoes (either extractor, off under ``thesis``): with ``echo_points`` the
+    echoes of the last ``n_sample`` sweeps (the point memory (4.17)) that lie farther than
+    ``echo_explained_m`` from every segment handed out join the segments as zero-length
+    ones, which (5.18) treats as the points of (4.18) (E10). A wall needs ``n_thr`` votes
+    before Table 5.3 stores its segment; until then it is an obstacle only as echoes.
     """
 
     n_sample: int = 30
@@ -296,6 +302,8 @@ class MapperParams:
     carve_sweeps: int = 30
     carve_half_angle_deg: float = 5.0
     carve_range_tol_m: float = 0.05
+    echo_points: bool = False
+    echo_explained_m: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("n_sample", "n_thr", "carve_sweeps"):
@@ -309,8 +317,10 @@ class MapperParams:
             _positive(name, getattr(self, name))
         for name in ("range_std_per_m", "bearing_std_deg", "min_confidence"):
             _non_negative(name, getattr(self, name))
-        if not isinstance(self.carve, bool):
-            raise ConfigError(f"carve must be true or false, got {self.carve!r}")
+        for name in ("carve", "echo_points"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        _non_negative("echo_explained_m", self.echo_explained_m)
         if not (0.0 < self.carve_half_angle_deg < 90.0):
             raise ConfigError(
                 f"carve_half_angle_deg must be in (0, 90), got {self.carve_half_angle_deg!r}"

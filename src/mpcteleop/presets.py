@@ -77,6 +77,10 @@ def _carve_free_space(p: SystemParams) -> SystemParams:
     return replace(p, mapper=replace(p.mapper, carve=True))
 
 
+def _echo_points(p: SystemParams) -> SystemParams:
+    return replace(p, mapper=replace(p.mapper, echo_points=True))
+
+
 def _fast_resolve(p: SystemParams) -> SystemParams:
     return replace(p, sim=replace(p.sim, solve_period_ticks=20))
 
@@ -135,6 +139,15 @@ LEVERS: tuple[Lever, ...] = (
         "inner cone of each echoing beam clears what it saw through (Moravec and Elfes, "
         "1985) from the segments the MPC is handed",
         _carve_free_space,
+    ),
+    Lever(
+        "echo-points",
+        "Table 5.3 stores a segment only after n_thr = 10 echoes voted for it, so a wall "
+        "first seen, or a box corner seen by a few beams, is no obstacle to mpc-lines for a "
+        "second or more (a held-out run hit a box 0.4 m ahead of its start); the echoes of "
+        "the point memory (4.17) that no handed segment explains within 0.1 m join the "
+        "segments as zero-length ones, points to (5.18) as to (4.18)",
+        _echo_points,
     ),
 )
 

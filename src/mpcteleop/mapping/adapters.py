@@ -12,7 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
-from ..geometry import FloatArray
+from ..geometry import FloatArray, point_segment_distance
 from ..params import SystemParams
 from ..sonar import transducer_poses, world_points
 from .carve import carve_segments
@@ -74,7 +74,9 @@ class SegmentsModel:
     the segments whose confidence reaches ``min_confidence``. Segments are in the frame of
     the echoes, so under the thesis placement they sit where (4.15) puts the echoes.
     Non-finite points (no echo) are skipped. With ``mapper.carve`` the beams of the last
-    ``carve_sweeps`` sweeps carve the segments handed out (:mod:`.carve`, E25).
+    ``carve_sweeps`` sweeps carve the segments handed out (:mod:`.carve`, E25). With
+    ``mapper.echo_points`` the recent echoes no handed segment explains are handed out too,
+    as zero-length segments (see :class:`~mpcteleop.params.MapperParams`).
     """
 
     def __init__(self, params: SystemParams) -> None:
@@ -98,7 +100,9 @@ class SegmentsModel:
             m.carve_range_tol_m,
         )
         self._beams: deque[FloatArray] = deque(maxlen=m.carve_sweeps)  # rows ox, oy, ux, uy, R
-        self._handed: FloatArray | None = None  # the carved segments of the last sweep
+        self._handed: FloatArray | None = None  # what segments() hands out, per sweep
+        self._echoes = PointMemory(m, n_beams=len(self._units)) if m.echo_points else None
+        self._explained_m = m.echo_explained_m
 
     def warmup(self) -> None:
         """Compile (or load) the kernels of the chosen extractor."""
@@ -108,9 +112,11 @@ class SegmentsModel:
         """Feed one sweep (n_units, 2) [m], NaN for no echo; ``pose`` (3,) at the sweep."""
         pts = np.asarray(sweep_points, dtype=float).reshape(-1, 2)
         finite = np.all(np.isfinite(pts), axis=1)
+        self._handed = None
+        if self._echoes is not None and pts.shape[0] == self._units.shape[0]:
+            self._echoes.push(pts)  # a sweep without echoes ages the memory too (4.17)
         if not finite.any():
             return
-        self._handed = None
         origins = None
         if pose is not None and pts.shape[0] == self._units.shape[0]:
             origins = world_points(pose, np.zeros(pts.shape[0]), self._units, self._mode)
@@ -128,14 +134,20 @@ class SegmentsModel:
 
     def segments(self) -> FloatArray:
         """(S, 4) segments [m] for the MPC (the confident ones under 'default'; carved when
-        ``mapper.carve``)."""
-        if not self._carve:
+        ``mapper.carve``; followed by the unexplained echoes when ``mapper.echo_points``)."""
+        if not (self._carve or self._echoes is not None):
             return self.stored()
         if self._handed is None:  # once per sweep: the loop asks at every solve
-            beams = np.vstack(self._beams) if self._beams else np.zeros((0, 5))
-            self._handed = carve_segments(
-                self.stored(), beams[:, :2], beams[:, 2:4], beams[:, 4], *self._carve_args
-            )
+            segs = self.stored()
+            if self._carve:
+                beams = np.vstack(self._beams) if self._beams else np.zeros((0, 5))
+                segs = carve_segments(
+                    segs, beams[:, :2], beams[:, 2:4], beams[:, 4], *self._carve_args
+                )
+            if self._echoes is not None:
+                segs = np.vstack([segs, _unexplained(self._echoes.points(), segs,
+                                                     self._explained_m)])  # fmt: skip
+            self._handed = segs
         return self._handed.copy()
 
     def stored(self) -> FloatArray:
@@ -149,6 +161,14 @@ class SegmentsModel:
         if isinstance(self.mapper, HoughMapper):
             return np.full(self.mapper.n_segments, np.inf)
         return self.mapper.segments_with_confidence(self._min_confidence)[:, 4].copy()
+
+
+def _unexplained(echoes: FloatArray, segments: FloatArray, tol_m: float) -> FloatArray:
+    """The echoes (P, 2) farther than ``tol_m`` from every segment, as zero-length
+    segments (Q, 4) [m]."""
+    if segments.shape[0] and echoes.shape[0]:
+        echoes = echoes[point_segment_distance(echoes, segments).min(axis=1) > tol_m]
+    return np.hstack([echoes, echoes])
 
 
 def _beams(origins: FloatArray, echoes: FloatArray) -> FloatArray:

@@ -262,8 +262,9 @@ def run_handed(
     frames: FloatArray, poses: FloatArray, mapper: MapperParams, sonar: SonarParams
 ) -> tuple[FloatArray, float]:
     """The segments the loop's adapter, with ``mapper``, hands ``mpc-lines`` after frames
-    (K, n, 2) taken at poses (K, 3); and the seconds spent."""
-    model = SegmentsModel(SystemParams(mapper=mapper, sonar=sonar))
+    (K, n, 2) taken at poses (K, 3); and the seconds spent. Unexplained echoes
+    (``mapper.echo_points``) are points, not segments: they are left out of the score."""
+    model = SegmentsModel(SystemParams(mapper=replace(mapper, echo_points=False), sonar=sonar))
     t0 = time.perf_counter()
     for k in range(frames.shape[0]):
         model.push(frames[k], poses[k])
