@@ -9,6 +9,7 @@ import pytest
 
 from mpcteleop.avoidance.registry import make_assist
 from mpcteleop.config import preset
+from mpcteleop.geometry import point_segment_distance, split_point_rows
 from mpcteleop.mapping.adapters import SegmentsModel
 from mpcteleop.params import SystemParams
 from mpcteleop.sim.loop import run
@@ -90,3 +91,13 @@ def test_a_box_seen_by_a_few_echoes_is_avoided_only_with_echo_points(echo_points
     assert p.mapper.echo_points
     p = replace(p, mapper=replace(p.mapper, echo_points=echo_points))
     assert _box_ahead(p) is not echo_points
+
+
+def test_zero_length_segments_are_drawn_and_exported_as_points() -> None:
+    segs = np.array([[0.0, 0.0, 1.0, 0.0], [0.5, 0.5, 0.5, 0.5], [2.0, 1.0, 2.0, 1.5]])
+    points, rest = split_point_rows(segs)
+    np.testing.assert_array_equal(points, [[0.5, 0.5]])
+    np.testing.assert_array_equal(rest, segs[[0, 2]])
+    # The MPC's distance to the zero-length row is the point distance (E10).
+    probe = np.array([[0.5, 1.5]])
+    assert point_segment_distance(probe, segs[1:2])[0, 0] == pytest.approx(1.0)

@@ -19,6 +19,7 @@ from rosbags.highlevel import AnyReader
 
 from mpcteleop.cli import main
 from mpcteleop.config import params_from_mapping
+from mpcteleop.geometry import split_point_rows
 from mpcteleop.ros.frames import to_world, yaw_of
 from mpcteleop.ros.trace_export import export_trace, pose_stride
 from mpcteleop.sim.trace import Trace
@@ -180,8 +181,13 @@ def test_solves_walls_and_manifest(trace: Trace, exported) -> None:
     last = msgs["/mpc/obstacles"][-1][1].markers
     seg = next(mk for mk in last if mk.ns == "segments")
     ends = np.array([(p.x, p.y) for p in seg.points]).reshape(-1, 4)
-    assert len(trace["segments"]) > 0
-    np.testing.assert_allclose(ends, trace["segments"], atol=1e-6)
+    # Zero-length segments (echoes no segment explains, E10) are drawn as points.
+    echoes, segments = split_point_rows(trace["segments"])
+    assert len(segments) > 0
+    np.testing.assert_allclose(ends, segments, atol=1e-6)
+    if len(echoes):
+        dots = next(mk for mk in last if mk.ns == "points")
+        np.testing.assert_allclose(np.array([(p.x, p.y) for p in dots.points]), echoes, atol=1e-6)
     walls = msgs["/map_walls"][0][1].markers[0]
     np.testing.assert_allclose(
         np.array([(p.x, p.y) for p in walls.points]).reshape(-1, 4), trace["walls"]

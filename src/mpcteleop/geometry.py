@@ -32,6 +32,7 @@ __all__ = [
     "segment_projection_xy",
     "segments_near",
     "smooth_step",
+    "split_point_rows",
     "swept_circle_fraction",
     "world_to_robot",
     "wrap_angle",
@@ -41,6 +42,17 @@ FloatArray = NDArray[np.floating[Any]]
 _V = TypeVar("_V", float, FloatArray)  # a scalar, or an array of them
 
 _DEGENERATE_M2 = 1e-18  # squared length under which a segment is a point
+
+
+def split_point_rows(segments: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Segments (S, 4) split into the zero-length ones, as points (P, 2), and the rest (Q, 4).
+
+    The segment constraint (5.18) treats a zero-length segment as a point (E10), so an
+    obstacle model may hand points out as segments; a drawing shows them as points.
+    """
+    s = np.asarray(segments, dtype=float).reshape(-1, 4)
+    point = (s[:, 0] - s[:, 2]) ** 2 + (s[:, 1] - s[:, 3]) ** 2 <= _DEGENERATE_M2
+    return s[point, :2], s[~point]
 
 
 def wrap_angle(angle: float | FloatArray) -> FloatArray:

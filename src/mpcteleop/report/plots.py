@@ -11,16 +11,21 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 
+from ..geometry import split_point_rows
 from ..sim.trace import Trace
 
 __all__ = ["draw_segments", "draw_world", "plot_run"]
 
 
 def draw_segments(ax: Axes, segments: np.ndarray, label: str = "Hough segments") -> None:
-    """Obstacle segments (S, 4) [m] as thick green lines, labelled once."""
-    for i, (x1, y1, x2, y2) in enumerate(np.asarray(segments).reshape(-1, 4)):
+    """Obstacle segments (S, 4) [m] as thick green lines, labelled once; zero-length ones
+    (echoes handed to the segment MPC as points, ``mapper.echo_points``) as green dots."""
+    points, segments = split_point_rows(segments)
+    for i, (x1, y1, x2, y2) in enumerate(segments):
         ax.plot([x1, x2], [y1, y2], color="tab:green", lw=3, alpha=0.7,
                 label=label if i == 0 else None)  # fmt: skip
+    if points.size:
+        ax.scatter(points[:, 0], points[:, 1], s=12, color="tab:green", label="unexplained echoes")
 
 
 def draw_world(ax: Axes, trace: Trace, *, arrows: bool = False) -> None:

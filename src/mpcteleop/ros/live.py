@@ -25,7 +25,7 @@ from foxglove import channels as ch
 from foxglove import messages as fm
 
 from ..errors import ConfigError
-from ..geometry import FloatArray
+from ..geometry import FloatArray, split_point_rows
 from ..params import SystemParams
 from ..sim.snapshot import Snapshot
 from ..sonar import transducer_poses
@@ -99,12 +99,13 @@ def _model(ns: int, frame: Snapshot) -> fm.SceneEntity:
     """The obstacle model: segments as a line list, points as small spheres (same id each
     time, so each update replaces the last: no stale obstacles stay on screen)."""
     line_list = fm.LinePrimitiveLineType.LineList
-    lines = [_lines(frame.segments, line_list, (0.0, 0.8, 0.2, 1.0), 0.04)]
+    echoes, segments = split_point_rows(frame.segments)  # zero-length: points (E10)
+    lines = [_lines(segments, line_list, (0.0, 0.8, 0.2, 1.0), 0.04)]
     size = fm.Vector3(x=0.05, y=0.05, z=0.05)
     orange = fm.Color(r=1.0, g=0.5, b=0.0, a=1.0)
     spheres = [
         fm.SpherePrimitive(pose=_pose(float(x), float(y), 0.0), size=size, color=orange)
-        for x, y in np.asarray(frame.points).reshape(-1, 2)
+        for x, y in np.vstack([np.asarray(frame.points).reshape(-1, 2), echoes])
     ]
     return fm.SceneEntity(
         timestamp=_time(ns), frame_id=ODOM_FRAME, id="model", lines=lines, spheres=spheres

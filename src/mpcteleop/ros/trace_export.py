@@ -22,6 +22,7 @@ from ..avoidance.base import STATUS_NAMES, Status
 from ..avoidance.registry import make_assist
 from ..config import params_from_mapping
 from ..errors import FormatError
+from ..geometry import split_point_rows
 from ..outputs import json_text
 from ..params import SystemParams
 from ..sim.trace import Trace
@@ -113,6 +114,8 @@ class ObstacleMarkers:
         if self._model is not None and self._model[0] is points and self._model[1] is segments:
             return None
         self._model = (points, segments)  # held, so that identity means the same model
+        echoes, segments = split_point_rows(segments)  # zero-length: points to (5.18), E10
+        points = np.vstack([np.asarray(points, dtype=float).reshape(-1, 2), echoes])
         m = self.m
         mk = m.t["visualization_msgs/msg/Marker"]
         markers = [m.marker(ns, ODOM_FRAME, "", 0, mk.CUBE, mk.DELETEALL)]
