@@ -22,7 +22,7 @@ from ..base import Status
 from .problem import Evaluation, MpcProblem, evaluate, objective
 from .sqp import SolveResult
 
-__all__ = ["solve_slsqp"]
+__all__ = ["classify_plan", "solve_slsqp", "start_point"]
 
 
 class _Cache:
@@ -70,10 +70,8 @@ def solve_slsqp(
     n = 2 * k
     rho = float(problem.prm[5])
     cache = _Cache(problem)
-    cands = np.atleast_2d(np.asarray(z0, dtype=float))
-    cands = np.where(np.isfinite(cands), cands, 0.0)
-    z_start = cands[int(np.argmin([objective(problem, c) for c in cands]))]
-    y0 = np.concatenate([z_start, np.maximum(evaluate(problem, z_start).clearance_viol, 0.0)])
+    z_start, s_start = start_point(problem, z0)
+    y0 = np.concatenate([z_start, s_start])
 
     def fun(y: FloatArray) -> tuple[float, FloatArray]:
         ev = cache.get(y)
@@ -103,8 +101,51 @@ def solve_slsqp(
         options={"maxiter": max_iter, "ftol": ftol},
     )
     z = np.asarray(res.x[:n], dtype=float)
-    if not np.all(np.isfinite(z)):
-        z = z_start
+    return classify_plan(
+        problem, z if np.all(np.isfinite(z)) else z_start, iterations=int(res.nit),
+        converged=bool(res.success), evaluations=cache.calls, feas_tol_m=feas_tol_m,
+        hard_tol=hard_tol,
+    )  # fmt: skip
+
+
+def start_point(problem: MpcProblem, z0: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The starting point of a reference solve (E19): plan and collision slacks.
+
+    Parameters
+    ----------
+    problem : from :func:`.problem.build_problem`
+    z0 : (2k,) starting plan, or (c, 2k) candidates; non-finite entries read as 0
+
+    Returns
+    -------
+    z : (2k,) the candidate of lowest penalised objective (:func:`.problem.objective`)
+    s : (k,) its collision violations ``max(0, max_j (r - d_ij))`` per step [m], the slacks
+    that make it feasible for the soft constraints (E16)
+    """
+    cands = np.atleast_2d(np.asarray(z0, dtype=float))
+    cands = np.where(np.isfinite(cands), cands, 0.0)
+    z_start = np.ascontiguousarray(cands[int(np.argmin([objective(problem, c) for c in cands]))])
+    return z_start, np.maximum(evaluate(problem, z_start).clearance_viol, 0.0)
+
+
+def classify_plan(
+    problem: MpcProblem,
+    z: FloatArray,
+    *,
+    iterations: int,
+    converged: bool,
+    evaluations: int,
+    feas_tol_m: float = 1e-4,
+    hard_tol: float = 1e-6,
+) -> SolveResult:
+    """The outcome of a reference solve that ended at the plan z, judged on every obstacle.
+
+    FAILED when a normalised speed/force row (4.11)-(4.13) exceeds ``hard_tol`` or the
+    objective is not finite; else SOFT when the worst collision violation ``max (r - d)``
+    exceeds ``feas_tol_m`` [m] (collision slack used, E16); else OK. The same tolerances and
+    order as :func:`.sqp.solve_sqp`. ``iterations``, ``converged`` and ``evaluations`` (the
+    solver's function evaluations, stored as ``qp_iterations``) are the solver's own report.
+    """
     ev = evaluate(problem, z)
     col = max(float(ev.clearance_viol.max()), 0.0)
     hard = max(float(ev.hard.max()), 0.0)
@@ -122,9 +163,9 @@ def solve_slsqp(
         cost=ev.cost,
         collision_violation_m=col,
         hard_violation=hard,
-        iterations=int(res.nit),
-        converged=bool(res.success),
-        qp_iterations=cache.calls,
+        iterations=iterations,
+        converged=converged,
+        qp_iterations=evaluations,
         n_rows=int(ev.collision.size + ev.hard.size),
         states=ev.states,
     )
