@@ -41,6 +41,7 @@ from ..base import (
     collision_radius_m,
 )
 from .forecast import history_needed_s
+from .ipopt_reference import IpoptReference
 from .model import ClosedLoopModel, build_model
 from .problem import (
     MpcProblem,
@@ -56,7 +57,9 @@ from .reference import solve_slsqp
 from .sqp import SolveResult, SqpSettings, solve_sqp
 from .unseen import field_of_view_half_rad, place, unseen_template
 
-__all__ = ["MpcAssistance"]
+__all__ = ["SOLVERS", "MpcAssistance"]
+
+SOLVERS = ("sqp", "slsqp", "ipopt")  # production, and the two references
 
 
 class MpcAssistance:
@@ -66,7 +69,9 @@ class MpcAssistance:
     ----------
     params : a SystemParams, or the pair (MpcParams, TeleopParams)
     obstacles : 'points' (name ``mpc-points``) or 'segments' (name ``mpc-lines``)
-    solver : 'sqp' (production, :func:`.sqp.solve_sqp`) or 'slsqp' (reference)
+    solver : 'sqp' (production, :func:`.sqp.solve_sqp`), or a reference: 'slsqp'
+        (:func:`.reference.solve_slsqp`) or 'ipopt' (:class:`.ipopt_reference.IpoptReference`,
+        needs casadi)
     settings : SQP tuning
     deadline_s : if set, a step slower than this [s] wall time returns the brake (LATE)
     warmup : call :meth:`warmup` at construction, so that numba's first compilation (or
@@ -94,8 +99,8 @@ class MpcAssistance:
             fov = math.pi  # no sonar ring given: nothing is known to be unseen
         if obstacles not in ("points", "segments"):
             raise ValueError(f"obstacles must be 'points' or 'segments', got {obstacles!r}")
-        if solver not in ("sqp", "slsqp"):
-            raise ValueError(f"solver must be 'sqp' or 'slsqp', got {solver!r}")
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
         self.name = "mpc-points" if obstacles == "points" else "mpc-lines"
         self._kind: Literal["points", "segments"] = (
             "points" if obstacles == "points" else "segments"
@@ -103,6 +108,7 @@ class MpcAssistance:
         self.obstacles: ObstacleModel = self._kind
         self.mpc, self.teleop, self.solver = mpc, teleop, solver
         self.settings = settings or SqpSettings()
+        self._ipopt = IpoptReference() if solver == "ipopt" else None
         self.fov_half_rad = fov
         self._unseen = unseen_template(  # moved to each solve's pose by observe()
             self._kind, self.mpc.radius_m + self.mpc.unseen_margin_m, fov
@@ -146,7 +152,15 @@ class MpcAssistance:
         """Run the configured solver on a problem from the candidate starts."""
         if self.solver == "slsqp":
             return solve_slsqp(problem, starts)
+        if self._ipopt is not None:
+            return self._ipopt.solve(problem, starts)
         return solve_sqp(problem, starts, self.settings)
+
+    def prepare(self, obs: Observation) -> None:
+        """Build what the solver keeps per problem shape for this observation (IPOPT's CasADi
+        graph), so that a timed step does not; nothing for the compiled solvers."""
+        if self._ipopt is not None:
+            self._ipopt.prepare(build_problem(self.observe(obs), self.model, self.mpc, self._kind))
 
     def observe(self, obs: Observation) -> Observation:
         """The observation with the unseen sector's virtual obstacles added (E21)."""
