@@ -8,14 +8,17 @@ wall, heading toward it (incidence up to 60 deg) at 0.3-1 m/s with the operator 
 Sets: ``seg10`` / ``seg40`` (a room plus clutter), ``seg10k`` (the seg10 room inside a
 10,000-segment map: culling), ``pts240`` (30 sweeps x 8 sonars of the seg10 room, axis
 rays as in (4.15), 1 cm range noise). Statistics per solver and set: p50/p99/max step time,
-success rate (status OK or INACTIVE), cost gap and worst violations against the reference
-(``slsqp``), and the speed-up over it.
+success rate (status OK or INACTIVE), cost gap and worst violations against the last solver
+named, and the speed-up over it; the same against each reference that ran (``slsqp``,
+scipy's SLSQP on the project's kernels, and ``ipopt``, CasADi's IPOPT on the problem written
+again symbolically); and the machine load around each solver's run.
 """
 
 from __future__ import annotations
 
 import gc
 import math
+import os
 import time
 from collections.abc import Sequence
 from typing import Any, Literal
@@ -30,7 +33,7 @@ from ..avoidance.mpc.sqp import SqpSettings
 from ..geometry import FloatArray, point_segment_distance, ray_cast, world_to_robot
 from ..params import MpcParams, SystemParams, TeleopParams
 
-__all__ = ["SETS", "make_episodes", "run_solver_bench"]
+__all__ = ["REFERENCES", "SETS", "make_episodes", "run_solver_bench"]
 
 SETS: dict[str, tuple[Literal["points", "segments"], int]] = {
     "seg10": ("segments", 10),
@@ -38,6 +41,7 @@ SETS: dict[str, tuple[Literal["points", "segments"], int]] = {
     "seg10k": ("segments", 10_000),
     "pts240": ("points", 10),
 }
+REFERENCES = ("slsqp", "ipopt")  # the reference solvers, each compared with when run
 _SONAR_DEG = np.array([90.0, 50.0, 30.0, 10.0, -10.0, -30.0, -50.0, -90.0])
 Episode = list[Observation]
 
@@ -146,6 +150,9 @@ def _run(
     name, _, cap = solver.partition(":")
     settings = SqpSettings(max_iter=int(cap)) if cap else None
     assist = MpcAssistance((mpc, teleop), kind, name, settings=settings)
+    for episode in episodes:  # IPOPT: build every graph first, as a CasADi user would
+        for obs in episode:
+            assist.prepare(obs)
     times, status, objs, col, hard = [], [], [], [], []
     gc.disable()
     try:
@@ -180,13 +187,14 @@ def run_solver_bench(
     recorded_kind: Literal["points", "segments"] = "segments",
     params: SystemParams | None = None,
 ) -> dict[str, dict[str, dict[str, float]]]:
-    """Time every solver on the same problems; the last solver named is the reference.
+    """Time every solver on the same problems against the references among them.
 
     Parameters
     ----------
     sets : synthetic problem sets (keys of :data:`SETS`)
-    solvers : 'sqp', 'slsqp' (the reference is ``solvers[-1]``); 'sqp:N' caps the SQP at N
-        iterations
+    solvers : 'sqp', 'slsqp', 'ipopt' (CasADi, needs casadi); 'sqp:N' caps the SQP at N
+        iterations. The last one named is *the* reference; every reference run
+        (:data:`REFERENCES`) is compared with as well
     n_episodes, n_steps, seed : size of each synthetic set
     recorded : episodes of recorded problems (problem_io) to add as the set ``recorded``
     recorded_kind : the obstacle model of the recorded problems
@@ -194,10 +202,14 @@ def run_solver_bench(
     Returns
     -------
     ``{set: {solver: {p50_ms, p99_ms, max_ms, success_rate, speedup_vs_reference, cost_gap,
-    cost_gap_p95, worse_1pct_rate, max_collision_violation_m, max_hard_violation, n}}}``;
+    cost_gap_p95, worse_1pct_rate, max_collision_violation_m, max_hard_violation, n, ...}}}``;
     cost_gap is the median of ``(J - J_ref) / max(1, |J_ref|)`` with J the penalised
     objective of each plan at the status tolerances (1e-4 m, 1e-6), speedup the ratio of
-    the p50 times.
+    the p50 times, both against the last solver named. For each reference R that was run,
+    the same four as ``speedup_vs_R``, ``cost_gap_vs_R``, ``cost_gap_p95_vs_R``,
+    ``worse_1pct_rate_vs_R``. The machine load around each solver's run:
+    ``load_{1m,5m,15m}_{before,after}`` (``os.getloadavg()``) and ``cpu_count``. IPOPT's
+    CasADi graphs are built before its timed run (one per problem shape).
     """
     p = params or SystemParams()
     jobs: list[tuple[str, Literal["points", "segments"], Sequence[Episode]]] = []
@@ -208,23 +220,54 @@ def run_solver_bench(
         jobs.append(("recorded", recorded_kind, recorded))
     out: dict[str, dict[str, dict[str, float]]] = {}
     for name, kind, episodes in jobs:
-        runs = {s: _run(s, episodes, kind, p.mpc, p.teleop) for s in solvers}
-        ref = runs[solvers[-1]]
-        out[name] = {}
-        for s, r in runs.items():
-            gap = (r["obj"] - ref["obj"]) / np.maximum(1.0, np.abs(ref["obj"]))
-            ok = np.isin(r["status"], [Status.OK, Status.INACTIVE])
-            out[name][s] = {
-                "p50_ms": float(np.percentile(r["ms"], 50)),
-                "p99_ms": float(np.percentile(r["ms"], 99)),
-                "max_ms": float(r["ms"].max()),
-                "success_rate": float(ok.mean()),
-                "speedup_vs_reference": float(np.median(ref["ms"]) / np.median(r["ms"])),
+        runs, loads = {}, {}
+        for s in solvers:
+            before = os.getloadavg()
+            runs[s] = _run(s, episodes, kind, p.mpc, p.teleop)
+            loads[s] = _load(before, os.getloadavg())
+        refs = {"reference": solvers[-1]} | {r: r for r in REFERENCES if r in runs}
+        out[name] = {s: _stats(r, {k: runs[v] for k, v in refs.items()}) | loads[s]
+                     for s, r in runs.items()}  # fmt: skip
+    return out
+
+
+def _load(before: tuple[float, ...], after: tuple[float, ...]) -> dict[str, float]:
+    """The machine load around one solver's run: ``os.getloadavg()`` and ``os.cpu_count()``."""
+    keys = ("load_1m", "load_5m", "load_15m")
+    out = {f"{k}_before": float(v) for k, v in zip(keys, before, strict=True)}
+    out |= {f"{k}_after": float(v) for k, v in zip(keys, after, strict=True)}
+    return out | {"cpu_count": float(os.cpu_count() or 0)}
+
+
+def _stats(r: dict[str, Any], refs: dict[str, dict[str, Any]]) -> dict[str, float]:
+    """One solver's figures; speed-up and cost gap against each reference run in ``refs``
+    (``reference``: the last solver named, with the historical key names)."""
+    ok = np.isin(r["status"], [Status.OK, Status.INACTIVE])
+    out = {
+        "p50_ms": float(np.percentile(r["ms"], 50)),
+        "p99_ms": float(np.percentile(r["ms"], 99)),
+        "max_ms": float(r["ms"].max()),
+        "success_rate": float(ok.mean()),
+    }
+    for label, ref in refs.items():
+        gap = (r["obj"] - ref["obj"]) / np.maximum(1.0, np.abs(ref["obj"]))
+        speedup = float(np.median(ref["ms"]) / np.median(r["ms"]))
+        if label == "reference":
+            out |= {
+                "speedup_vs_reference": speedup,
                 "cost_gap": float(np.median(gap)),
                 "cost_gap_p95": float(np.percentile(gap, 95)),
                 "worse_1pct_rate": float((gap > 0.01).mean()),
-                "max_collision_violation_m": float(r["col"].max()),
-                "max_hard_violation": float(r["hard"].max()),
-                "n": float(r["ms"].size),
             }
-    return out
+        else:
+            out |= {
+                f"speedup_vs_{label}": speedup,
+                f"cost_gap_vs_{label}": float(np.median(gap)),
+                f"cost_gap_p95_vs_{label}": float(np.percentile(gap, 95)),
+                f"worse_1pct_rate_vs_{label}": float((gap > 0.01).mean()),
+            }
+    return out | {
+        "max_collision_violation_m": float(r["col"].max()),
+        "max_hard_violation": float(r["hard"].max()),
+        "n": float(r["ms"].size),
+    }

@@ -4,13 +4,18 @@ Problem sets: the synthetic near-wall sets of :mod:`mpcteleop.bench.solver` (10 
 segments, a 10,000-segment map for the culling, 240 points = 30 sweeps x 8 sonars), plus
 problems recorded from closed-loop runs of the built-in scenarios near walls
 (``rec-segments`` from ``corner`` and ``arena`` with ``mpc-lines``, ``rec-points`` from
-``corridor`` with ``mpc-points``). The last solver named is the reference (SLSQP).
+``corridor`` with ``mpc-points``). Solvers: the production ``sqp`` and two references,
+``slsqp`` (scipy, on the project's kernels) and ``ipopt`` (CasADi's IPOPT on the problem
+written again symbolically; needs casadi). The last solver named is the reference of the
+``speedup`` and ``gap`` columns; each reference that ran gets its own columns as well. The
+machine load (1-minute, before and after each solver's run) is printed beside the figures.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import sys
 from pathlib import Path
 from typing import Any, Literal
@@ -44,7 +49,12 @@ def add_bench_solver_parser(subparsers: Any) -> argparse.ArgumentParser:
         default="seg10,seg40,seg10k,pts240,rec-segments,rec-points",
         help="synthetic sets and recorded ones (rec-segments, rec-points)",
     )
-    p.add_argument("--solvers", default="sqp,slsqp", help="the last one is the reference")
+    p.add_argument(
+        "--solvers",
+        default="sqp,slsqp",
+        help="sqp, sqp:N (at most N iterations), slsqp, ipopt (CasADi; needs casadi); the last"
+        " one is the reference of the speedup and gap columns (default sqp,slsqp)",
+    )
     p.add_argument("--episodes", type=positive_int, default=20, help="episodes per synthetic set")
     p.add_argument("--steps", type=positive_int, default=8, help="consecutive solves per episode")
     p.add_argument(
@@ -58,36 +68,63 @@ def add_bench_solver_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def solver_table(results: dict[str, dict[str, dict[str, float]]]) -> str:
-    """The results as a fixed-width table."""
+    """The results as a fixed-width table.
+
+    ``speedup`` and ``gap p50``/``gap p95``/``>1% worse`` are against the last solver named;
+    ``x R`` and ``gap R`` the speed-up and median cost gap against each reference R that ran;
+    ``load`` the 1-minute load average before and after the solver's run, and the CPU count
+    below the table.
+    """
+    from ..bench.solver import REFERENCES
+
+    rows_all = [r for by_solver in results.values() for r in by_solver.values()]
+    refs = [ref for ref in REFERENCES if any(f"speedup_vs_{ref}" in r for r in rows_all)]
     head = (
         f"{'set':13} {'solver':7} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'success':>8}"
-        f" {'speedup':>8} {'gap p50':>9} {'gap p95':>9} {'>1% worse':>9} {'n':>5}"
+        f" {'speedup':>8} {'gap p50':>9} {'gap p95':>9} {'>1% worse':>9}"
     )
+    head += "".join(f" {'x ' + ref:>8} {'gap ' + ref:>10}" for ref in refs)
+    head += f" {'load':>11} {'n':>5}"
     rows = [head]
     for name, by_solver in results.items():
         for solver, r in by_solver.items():
-            rows.append(
+            row = (
                 f"{name:13} {solver:7} {r['p50_ms']:8.3f} {r['p99_ms']:8.3f} {r['max_ms']:8.3f}"
                 f" {r['success_rate']:8.2f} {r['speedup_vs_reference']:8.1f}"
                 f" {r['cost_gap']:9.4f} {r['cost_gap_p95']:9.4f} {r['worse_1pct_rate']:9.2f}"
-                f" {int(r['n']):5d}"
             )
+            for ref in refs:
+                x, gap = r.get(f"speedup_vs_{ref}", math.nan), r.get(f"cost_gap_vs_{ref}", math.nan)
+                row += f" {x:8.1f} {gap:10.4f}"
+            load = f"{r.get('load_1m_before', math.nan):.2f}>{r.get('load_1m_after', math.nan):.2f}"
+            rows.append(row + f" {load:>11} {int(r['n']):5d}")
+    cpus = {int(r["cpu_count"]) for r in rows_all if "cpu_count" in r}
+    if cpus:
+        rows.append(f"load: 1-minute load average before>after each run, on {min(cpus)} CPUs")
     return "\n".join(rows)
 
 
 def _solvers(text: str) -> list[str]:
-    """The ``--solvers`` list: ``sqp``, ``sqp:N`` (at most N iterations) or ``slsqp``."""
+    """The ``--solvers`` list: ``sqp``, ``sqp:N`` (at most N iterations), ``slsqp`` or
+    ``ipopt`` (which needs casadi: checked here, before any work)."""
     solvers = [v for v in text.split(",") if v]
     for solver in solvers:
         name, _, cap = solver.partition(":")
-        plain = solver in ("sqp", "slsqp")
+        plain = solver in ("sqp", "slsqp", "ipopt")
         capped = name == "sqp" and cap.isdigit() and int(cap) >= 1
         if not (plain or capped):
             raise ConfigError(
-                f"--solvers: unknown solver {solver!r}; use sqp, sqp:N (N >= 1) or slsqp"
+                f"--solvers: unknown solver {solver!r}; use sqp, sqp:N (N >= 1), slsqp or ipopt"
             )
     if not solvers:
         raise ConfigError("--solvers: name at least one solver")
+    if "ipopt" in solvers:
+        from ..avoidance.mpc.ipopt_reference import CASADI_HINT, import_casadi
+
+        try:
+            import_casadi()
+        except ImportError:
+            raise ConfigError(f"--solvers: {CASADI_HINT}") from None
     return solvers
 
 
