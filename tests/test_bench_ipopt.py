@@ -19,7 +19,7 @@ import pytest
 from mpcteleop.avoidance.base import Observation, Status
 from mpcteleop.avoidance.mpc import problem as mp
 from mpcteleop.avoidance.mpc.ipopt_reference import IpoptReference
-from mpcteleop.avoidance.mpc.model import build_model, rollout
+from mpcteleop.avoidance.mpc.model import ClosedLoopModel, build_model, rollout
 from mpcteleop.avoidance.mpc.reference import solve_slsqp
 from mpcteleop.avoidance.mpc.sqp import solve_sqp
 from mpcteleop.bench.solver import make_episodes, run_solver_bench
@@ -48,8 +48,11 @@ def ipopt() -> IpoptReference:
 
 
 def _problems(
-    episodes: dict[str, list[list[Observation]]], model: object = MODEL, mpc: MpcParams = PARAMS.mpc
+    episodes: dict[str, list[list[Observation]]],
+    model: ClosedLoopModel = MODEL,
+    mpc: MpcParams = PARAMS.mpc,
 ) -> list[mp.MpcProblem]:
+    """Every observation of the episodes as a problem, in order (segments, then points)."""
     return [
         mp.build_problem(obs, model, mpc, kind)  # type: ignore[arg-type]
         for kind, eps in episodes.items()
@@ -151,6 +154,28 @@ def test_ipopt_plans_meet_the_constraints_and_match_the_others(
     assert n_conv >= 0.9 * len(problems)
     assert abs(np.median(gap_sqp)) <= 1e-4
     assert np.median(gap_slsqp) <= 1e-4
+
+
+def test_ipopt_is_silent_without_operator_force(
+    ipopt: IpoptReference, capfd: pytest.CaptureFixture[str]
+) -> None:
+    """No hand force (f_hat = 0, where |f_hat| is not differentiable), a wall ahead: the
+    solve is OK and neither IPOPT nor CasADi prints a word."""
+    t = np.linspace(-0.2, 0.0, 21)
+    obs = Observation(
+        t_s=0.0,
+        x_s=np.zeros(3),
+        xd_s=np.array([0.3, 0.0, 0.0]),
+        force_t_s=t,
+        force=np.zeros((t.size, 3)),
+        segments=np.array([[0.6, -1.0, 0.6, 1.0]]),
+    )
+    problem = mp.build_problem(obs, MODEL, PARAMS.mpc, "segments")
+    capfd.readouterr()
+    res = ipopt.solve(problem, np.vstack(mp.start_plans(problem)))
+    out, err = capfd.readouterr()
+    assert res.status == Status.OK and res.converged
+    assert out == "" and err == ""
 
 
 def test_bench_reports_both_references_and_the_load() -> None:

@@ -23,6 +23,7 @@ solve to the next (the state, the forecast, the obstacles) is the parameter vect
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -189,10 +190,10 @@ def _distance(ca: Any, px: Any, py: Any, o: Any, kind: str, thesis: bool, sharp:
     L2 = ux * ux + uy * uy
     proper = L2 > DEGENERATE_M2
     r = (dx * ux + dy * uy) / ca.fmax(L2, DEGENERATE_M2)  # (5.12), E10: 1 at P1, 0 at P2
-    d2 = ca.sqrt(dx * dx + dy * dy)
     if not thesis:
         t = ca.if_else(proper, ca.fmin(1.0, ca.fmax(0.0, r)), 0.0)
         return ca.sqrt((dx - t * ux) ** 2 + (dy - t * uy) ** 2)
+    d2 = ca.sqrt(dx * dx + dy * dy)
     d1 = ca.fmax(ca.sqrt((px - o[0]) ** 2 + (py - o[1]) ** 2), 1e-12)
     d2c = ca.fmax(d2, 1e-12)
     a, b = o[1] - o[3], o[2] - o[0]  # (5.17), E9
@@ -209,8 +210,6 @@ def build_graph(ca: Any, problem: MpcProblem, capacity: int, options: dict[str, 
     Variables ``y = (z, s)``; rows: ``capacity x k`` collision rows (obstacle-major within a
     step), then the 9 hard rows of each step.
     """
-    import time
-
     t0 = time.perf_counter()
     k, n = problem.k, 2 * problem.k
     cols = 2 if problem.kind == "points" else 4

@@ -86,6 +86,7 @@ class IpoptReference:
         return {
             "print_time": False,
             "error_on_fail": False,
+            "calc_lam_p": False,  # no parameter sensitivities (NaN at f_hat = 0, unused)
             "ipopt.print_level": 0,
             "ipopt.sb": "yes",
             "ipopt.max_iter": self.max_iter,
