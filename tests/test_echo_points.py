@@ -88,7 +88,6 @@ def _box_ahead(params: SystemParams) -> bool:
 @pytest.mark.parametrize("echo_points", [True, False])
 def test_a_box_seen_by_a_few_echoes_is_avoided_only_with_echo_points(echo_points: bool) -> None:
     p = preset("default")
-    assert p.mapper.echo_points
     p = replace(p, mapper=replace(p.mapper, echo_points=echo_points))
     assert _box_ahead(p) is not echo_points
 

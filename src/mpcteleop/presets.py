@@ -11,6 +11,11 @@ Not a lever: the segment extractor. The loop keeps Table 5.3's stack (``mapper.e
 better on maps (precision 0.92 against 0.38 on the MobileSim maps), gave ``mpc-lines`` no
 gain in closed loop (60 train cases: goal 28 against 28, one collision against none, 0.76 N
 against 0.56 N), so it serves ``mpcteleop lines`` and map building.
+
+Not a lever either: ``mapper.echo_points`` (the echoes no segment explains handed to
+``mpc-lines`` as points, E28). It closed the one held-out contact of ``mpc-lines`` but lost
+goals on train (47 of 100 against 51, no collision either way) and on the held-out sweep
+(79 of 200 against 84, and two other contacts against one), so it stays off.
 """
 
 from __future__ import annotations
@@ -77,10 +82,6 @@ def _carve_free_space(p: SystemParams) -> SystemParams:
     return replace(p, mapper=replace(p.mapper, carve=True))
 
 
-def _echo_points(p: SystemParams) -> SystemParams:
-    return replace(p, mapper=replace(p.mapper, echo_points=True))
-
-
 def _fast_resolve(p: SystemParams) -> SystemParams:
     return replace(p, sim=replace(p.sim, solve_period_ticks=20))
 
@@ -139,15 +140,6 @@ LEVERS: tuple[Lever, ...] = (
         "inner cone of each echoing beam clears what it saw through (Moravec and Elfes, "
         "1985) from the segments the MPC is handed",
         _carve_free_space,
-    ),
-    Lever(
-        "echo-points",
-        "Table 5.3 stores a segment only after n_thr = 10 echoes voted for it, so a wall "
-        "first seen, or a box corner seen by a few beams, is no obstacle to mpc-lines for a "
-        "second or more (a held-out run hit a box 0.4 m ahead of its start); the echoes of "
-        "the point memory (4.17) that no handed segment explains within 0.1 m join the "
-        "segments as zero-length ones, points to (5.18) as to (4.18)",
-        _echo_points,
     ),
 )
 
