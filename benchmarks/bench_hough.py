@@ -173,6 +173,11 @@ def main(argv: list[str] | None = None) -> int:
     if missing or not maps or not logs:
         print(f"data not found: {missing or DATA}", file=sys.stderr)
         return 2
+    try:
+        import cv2  # noqa: F401  (the independent Hough of the comparison)
+    except ImportError:
+        print("the opencv method needs opencv: pip install -e '.[bench]'", file=sys.stderr)
+        return 2
     print(
         f"methods: {', '.join(METHODS)}; resolutions Res_rho {PARAMS.res_rho_m} m, "
         f"Res_theta {PARAMS.res_theta_deg} deg, NThr {PARAMS.n_thr}, LThr {PARAMS.l_thr_m} m"
