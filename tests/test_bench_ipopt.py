@@ -106,7 +106,7 @@ def test_graph_objective_and_rows_are_the_problem(
         ev = mp.evaluate(problem, z)
         f0 = float(graph.terms(np.concatenate([z, 0.0 * s]), pack(problem, cap))[0])
         assert f0 == pytest.approx(ev.cost, rel=1e-12, abs=1e-12)
-        assert f - f0 == pytest.approx(float(problem.prm[5]) * s.sum(), rel=1e-12)
+        assert f - f0 == pytest.approx(problem.prm.rho_col * s.sum(), rel=1e-12)
         z_small = rng.normal(0.0, 0.02, 2 * k)  # |f_c| ~ (lambda eps / 2)^(1/3): E14 matters
         f_small = float(graph.terms(np.concatenate([z_small, 0.0 * s]), pack(problem, cap))[0])
         assert f_small == pytest.approx(mp.evaluate(problem, z_small).cost, rel=1e-12, abs=1e-12)

@@ -89,6 +89,7 @@ COMPILED_MODULES: tuple[str, ...] = (
     "sim.operators",
     "avoidance.mpc.model",
     "avoidance.mpc.forecast",
+    "avoidance.mpc._data",
     "avoidance.mpc._collision",
     "avoidance.mpc._kernels",
     "avoidance.mpc._qp",

@@ -10,27 +10,25 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ..._jit import jit
 from ...geometry import FloatArray, segment_projection_xy
+from ._data import IntArray, ProblemArrays, Workspace
 
-__all__ = ["Arrays", "IntArray"]
-
-Arrays = tuple[FloatArray, ...]
-IntArray = NDArray[np.int64]
+__all__: list[str] = []
 
 
 @jit
 def _distance(
-    px: float, py: float, o: FloatArray, kind: int, thesis: bool, sharp: float
+    px: float, py: float, o: FloatArray, segments: bool, thesis: bool, sharp: float
 ) -> tuple[float, float, float]:
     """Distance to one obstacle and its gradient in p: (4.18), (5.14)-(5.17), (5.19); E10, E17.
 
-    Segments use the exact clamped distance unless ``thesis`` (the blend (5.19), E17).
+    o is a point (2,) or, with ``segments``, a segment (4,). Segments use the exact clamped
+    distance unless ``thesis`` (the blend (5.19), E17).
     """
-    if kind == 0 or (o[0] - o[2]) ** 2 + (o[1] - o[3]) ** 2 <= 1e-18:
-        ex, ey = (px - o[0], py - o[1]) if kind == 0 else (px - o[2], py - o[3])
+    if not segments or (o[0] - o[2]) ** 2 + (o[1] - o[3]) ** 2 <= 1e-18:
+        ex, ey = (px - o[0], py - o[1]) if not segments else (px - o[2], py - o[3])
         d = math.hypot(ex, ey)
         return (d, ex / d, ey / d) if d > 1e-12 else (d, 1.0, 0.0)
     if not thesis:
@@ -60,8 +58,9 @@ def _distance(
 
 @jit
 def _collision(
-    pb: Arrays, ws: Arrays, n_sel: int, sel_extra: float, vals: FloatArray, rows: FloatArray,
-    row_step: IntArray, row_obst: IntArray, maxviol: FloatArray, with_rows: bool,
+    pb: ProblemArrays, ws: Workspace, n_sel: int, sel_extra: float, vals: FloatArray,
+    rows: FloatArray, row_step: IntArray, row_obst: IntArray, maxviol: FloatArray,
+    with_rows: bool,
 ) -> int:  # fmt: skip
     """Collision constraints ``r - d(p_i, o_j) <= s_i`` (4.18)/(5.18), E8, for every step.
 
@@ -72,9 +71,9 @@ def _collision(
     rows: vals (r - d), rows (gradient in z), row_step, row_obst (obstacle index). Returns
     the number of rows.
     """
-    obst, prm, d0 = pb[5], pb[6], pb[8]
-    states, jac = ws[5], ws[6]
-    radius, thesis, kind, sharp = prm[2], prm[7] > 0.5, int(prm[8]), prm[9]
+    obst, prm, d0 = pb.obstacles, pb.prm, pb.obstacle_d0
+    states, jac = ws.states, ws.jac
+    radius, thesis, segments, sharp = prm.radius_m, prm.thesis_distance, prm.segments, prm.sharpness
     k, nz = states.shape[0] - 1, jac.shape[2]
     n = 0
     best_d, best_x, best_y = np.empty(n_sel), np.empty(n_sel), np.empty(n_sel)
@@ -87,7 +86,7 @@ def _collision(
         for j in range(obst.shape[0]):
             if not thesis and d0[j] - moved > radius + max(sel_extra, 0.0):
                 break  # sorted by d0 and d >= d0 - moved: no nearer obstacle follows
-            d, gx, gy = _distance(px, py, obst[j], kind, thesis, sharp)
+            d, gx, gy = _distance(px, py, obst[j], segments, thesis, sharp)
             maxviol[i] = max(maxviol[i], radius - d)
             if not with_rows or d > radius + sel_extra or (cnt == n_sel and d >= best_d[cnt - 1]):
                 continue
@@ -109,16 +108,18 @@ def _collision(
 
 @jit
 def _collision_rows_at(
-    pb: Arrays, ws: Arrays, n_rows: int, row_step: IntArray, row_obst: IntArray, out: FloatArray
-) -> None:
+    pb: ProblemArrays, ws: Workspace, n_rows: int, row_step: IntArray, row_obst: IntArray,
+    out: FloatArray,
+) -> None:  # fmt: skip
     """``r - d`` of given (step, obstacle) rows at the prediction in ws (4.18)/(5.18)."""
-    obst, prm, states = pb[5], pb[6], ws[5]
+    obst, prm, states = pb.obstacles, pb.prm, ws.states
     for n in range(n_rows):
         i, j = row_step[n], row_obst[n]
         d, _gx, _gy = _distance(
-            states[i + 1, 0], states[i + 1, 1], obst[j], int(prm[8]), prm[7] > 0.5, prm[9]
-        )
-        out[n] = prm[2] - d
+            states[i + 1, 0], states[i + 1, 1], obst[j], prm.segments, prm.thesis_distance,
+            prm.sharpness,
+        )  # fmt: skip
+        out[n] = prm.radius_m - d
 
 
 @jit

@@ -2,10 +2,11 @@
 
 Nothing here calls the compiled kernels: the prediction, the cost, the constraints and the
 distances are written again, symbolically, from the model matrices (Ad0, Bd0, cd_map,
-ff_map, a^-1, or the continuous-time data ``gen`` of a non-isotropic model), the packed
-scalars ``prm`` and the weights of the :class:`.problem.MpcProblem`. What changes from one
-solve to the next (the state, the forecast, the obstacles) is the parameter vector of
-:func:`pack`, so one graph serves every problem of a shape (:class:`GraphKey`).
+ff_map, a^-1, or the continuous-time data ``gen`` of a non-isotropic model), the scalars
+``prm`` (:class:`.problem.ProblemScalars`) and the weights of the
+:class:`.problem.MpcProblem`. What changes from one solve to the next (the state, the
+forecast, the obstacles) is the parameter vector of :func:`pack`, so one graph serves every
+problem of a shape (:class:`GraphKey`).
 
 - prediction (4.14) with theta frozen at each step's start heading (E7): for an isotropic
   model ``X_i = T(theta) (Ad0 T^T X_{i-1} + Bd0 T^T U_i)`` with T the block rotation about
@@ -173,7 +174,7 @@ def _felt(ca: Any, problem: MpcProblem, zi: Any, th: Any) -> Any:
 
 def _cost(ca: Any, problem: MpcProblem, f: Any, fh: Any, w_i: float) -> Any:
     """Step term of (4.21), E14: ``w (|f_c|_Q^2 - lambda' cos nu)``, smooth at f_c = 0."""
-    lam, eps = float(problem.prm[0]), float(problem.prm[1])
+    lam, eps = problem.prm.lam, problem.prm.eps
     Q = problem.Q
     lamp = lam / (ca.sqrt(ca.sumsqr(fh)) + eps)
     D = ca.sqrt(ca.sumsqr(f) + eps * eps) + eps
@@ -213,8 +214,8 @@ def build_graph(ca: Any, problem: MpcProblem, capacity: int, options: dict[str, 
     t0 = time.perf_counter()
     k, n = problem.k, 2 * problem.k
     cols = 2 if problem.kind == "points" else 4
-    radius, rho = float(problem.prm[2]), float(problem.prm[5])
-    thesis, sharp = bool(problem.prm[7] > 0.5), float(problem.prm[9])
+    radius, rho = problem.prm.radius_m, problem.prm.rho_col
+    thesis, sharp = problem.prm.thesis_distance, problem.prm.sharpness
     z, s = ca.SX.sym("z", n), ca.SX.sym("s", k)
     x0 = ca.SX.sym("x0", 6)
     f_hat = ca.reshape(ca.SX.sym("f_hat", 3 * k), 3, k).T  # row-major (k, 3)
@@ -223,7 +224,7 @@ def build_graph(ca: Any, problem: MpcProblem, capacity: int, options: dict[str, 
     mask = ca.SX.sym("mask", capacity)
     p = ca.vertcat(x0, ca.vec(f_hat.T), ca.vec(f_con.T), ca.vec(obst.T), mask)
     states, thetas = _predict(ca, problem, z, x0, f_hat)
-    tv, rv, F = float(problem.prm[3]), float(problem.prm[4]), problem.F
+    tv, rv, F = problem.prm.TV, problem.prm.RV, problem.F
     cost, col_rows, hard_rows = 0.0, [], []
     for i in range(k):
         f = _felt(ca, problem, z[2 * i : 2 * i + 2], thetas[i])

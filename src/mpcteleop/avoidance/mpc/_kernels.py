@@ -15,7 +15,8 @@ import numpy as np
 
 from ..._jit import jit
 from ...geometry import FloatArray, robot_to_world
-from ._collision import Arrays, _collision
+from ._collision import _collision
+from ._data import ModelArrays, ProblemArrays, Workspace
 from .model import _rollout_kernel, _rotated_matrices, _theta_sequence, fill_general_matrices
 
 __all__ = ["N_HARD", "Pair"]
@@ -25,14 +26,16 @@ Pair = tuple[float, float]
 
 
 @jit
-def _predict(z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays, iso: bool, with_jac: bool) -> None:
+def _predict(
+    z: FloatArray, mdl: ModelArrays, pb: ProblemArrays, ws: Workspace, iso: bool, with_jac: bool
+) -> None:
     """Headings, per-step ZOH matrices and rollout (4.7); E7.
 
     iso: the matrices by the rotation shortcut; else ws must hold them for z already
     (:func:`fill_matrices`).
     """
-    Ad0, Bd0, KA, KB, cd_map = mdl[0], mdl[1], mdl[2], mdl[3], mdl[4]
-    x0, fhat = pb[0], pb[1]
+    Ad0, Bd0, KA, KB, cd_map = mdl.Ad0, mdl.Bd0, mdl.KA, mdl.KB, mdl.cd_map
+    x0, fhat = pb.x0, pb.f_hat
     thetas, Ads, Bds, dAds, dBds, states, jac = ws
     _theta_sequence(x0, fhat, z, Ad0, Bd0, cd_map, thetas)
     if iso:
@@ -90,9 +93,9 @@ def _felt(
 @jit
 def _cost(
     z: FloatArray,
-    mdl: Arrays,
-    pb: Arrays,
-    ws: Arrays,
+    mdl: ModelArrays,
+    pb: ProblemArrays,
+    ws: Workspace,
     grad: FloatArray,
     hblk: FloatArray,
     with_derivs: bool,
@@ -102,10 +105,10 @@ def _cost(
     hblk : (k, 3, 3) Hessian of step i's term in ``(z_f,i, z_tau,i, theta_i)``; theta_i is
     affine in z with gradient ``jac[i, 2]``, so the full Hessian is ``sum L_i^T hblk_i L_i``.
     """
-    ff, a_inv = mdl[5], mdl[6]
-    fhat, w, Q, prm = pb[1], pb[2], pb[3], pb[6]
-    thetas, jac = ws[0], ws[6]
-    lam, eps = prm[0], prm[1]
+    ff, a_inv = mdl.ff_map, mdl.a_inv
+    fhat, w, Q = pb.f_hat, pb.w, pb.Q
+    thetas, jac = ws.thetas, ws.jac
+    lam, eps = pb.prm.lam, pb.prm.eps
     n = z.shape[0]
     for q in range(n):
         grad[q] = 0.0
@@ -152,9 +155,9 @@ def _cost(
 @jit
 def _hard(
     z: FloatArray,
-    mdl: Arrays,
-    pb: Arrays,
-    ws: Arrays,
+    mdl: ModelArrays,
+    pb: ProblemArrays,
+    ws: Workspace,
     vals: FloatArray,
     rows: FloatArray,
     with_rows: bool,
@@ -165,19 +168,19 @@ def _hard(
     with f_con the forecast clipped to F (E15).
     rows : (9k, 2k) their gradients.
     """
-    ff, a_inv = mdl[5], mdl[6]
-    fhat, F, prm = pb[7], pb[4], pb[6]  # the forecast clipped to F (E15)
-    thetas, states, jac = ws[0], ws[5], ws[6]
-    tv, rv = prm[3], prm[4]
+    ff, a_inv = mdl.ff_map, mdl.a_inv
+    fcon, F = pb.f_con, pb.F  # the forecast clipped to F (E15)
+    thetas, states, jac = ws.thetas, ws.states, ws.jac
+    tv, rv = pb.prm.TV, pb.prm.RV
     n = z.shape[0]
     f, dfdu, d2f = np.empty(3), np.empty((3, 3)), np.empty((3, 3, 3))
-    for i in range(fhat.shape[0]):
+    for i in range(fcon.shape[0]):
         x, b = states[i + 1], N_HARD * i
         vals[b] = (x[3] ** 2 + x[4] ** 2) / (tv * tv) - 1.0
         vals[b + 1], vals[b + 2] = x[5] / rv - 1.0, -x[5] / rv - 1.0
         _felt(z, i, thetas[i], ff, a_inv, f, dfdu, d2f)
         for a in range(3):
-            tot = (fhat[i, a] + f[a]) / F[a]
+            tot = (fcon[i, a] + f[a]) / F[a]
             vals[b + 3 + a], vals[b + 6 + a] = tot - 1.0, -tot - 1.0
         if not with_rows:
             continue
@@ -197,15 +200,16 @@ def _hard(
 
 @jit
 def _merit(
-    z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays, iso: bool, hard_vals: FloatArray,
-    maxviol: FloatArray, tol_col: float, tol_hard: float,
+    z: FloatArray, mdl: ModelArrays, pb: ProblemArrays, ws: Workspace, iso: bool,
+    hard_vals: FloatArray, maxviol: FloatArray, tol_col: float, tol_hard: float,
 ) -> Pair:  # fmt: skip
     """l1 merit and H: ``H + rho_col sum_i max(0, viol_i - tol_col)
     + rho_hard max(0, hard - tol_hard)`` (E16); the tolerances are 0 for the objective,
     a dead zone below the solver's tolerances in its line search."""
-    no, one = z.shape[0] < 0, min(z.shape[0], 1)  # runtime flags (see _LITERALS)
+    # False and 1 computed at run time: literals would compile other callees (_LITERALS)
+    no, one = z.shape[0] < 0, min(z.shape[0], 1)
     _predict(z, mdl, pb, ws, iso, no)
-    prm = pb[6]
+    prm = pb.prm
     grad, hblk, dummy = np.empty(z.shape[0]), np.empty((1, 3, 3)), np.empty((1, 1))
     cost = _cost(z, mdl, pb, ws, grad, hblk, no)
     _hard(z, mdl, pb, ws, hard_vals, dummy, no)
@@ -216,27 +220,28 @@ def _merit(
         soft += max(0.0, maxviol[i] - tol_col)
     for r in range(hard_vals.shape[0]):
         worst = max(worst, hard_vals[r] - tol_hard)
-    return cost + prm[5] * soft + prm[6] * worst, cost
+    return cost + prm.rho_col * soft + prm.rho_hard * worst, cost
 
 
 @jit
-def fill_general(z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays) -> None:
+def fill_general(z: FloatArray, mdl: ModelArrays, pb: ProblemArrays, ws: Workspace) -> None:
     """Headings and scipy ZOH matrices of plan z into ws from compiled code (objmode); E7."""
-    _theta_sequence(pb[0], pb[1], z, mdl[0], mdl[1], mdl[4], ws[0])
-    thetas, gen, Ads, Bds, dAds, dBds = ws[0], mdl[7], ws[1], ws[2], ws[3], ws[4]
+    _theta_sequence(pb.x0, pb.f_hat, z, mdl.Ad0, mdl.Bd0, mdl.cd_map, ws.thetas)
+    thetas, gen = ws.thetas, mdl.gen  # objmode takes arrays, not the tuples
+    Ads, Bds, dAds, dBds = ws.Ads, ws.Bds, ws.Ads_dtheta, ws.Bds_dtheta
     with numba.objmode():
         fill_general_matrices(thetas, gen, Ads, Bds, dAds, dBds)
 
 
 @jit
-def _starts(mdl: Arrays, pb: Arrays, zf: FloatArray, zb: FloatArray) -> None:
+def _starts(mdl: ModelArrays, pb: ProblemArrays, zf: FloatArray, zb: FloatArray) -> None:
     """The free-space plan (E14) into zf and the brake plan into zb (see the wrappers)."""
-    x0, fhat, Q, F, prm, fcon = pb[0], pb[1], pb[3], pb[4], pb[6], pb[7]
-    ff, a_inv, k = mdl[5], mdl[6], fhat.shape[0]
+    x0, fhat, Q, F, prm, fcon = pb.x0, pb.f_hat, pb.Q, pb.F, pb.prm, pb.f_con
+    ff, a_inv, k = mdl.ff_map, mdl.a_inv, fhat.shape[0]
     thetas = np.empty(k)
     for q in range(2 * k):
         zf[q], zb[q] = 0.0, 0.0
-    _theta_sequence(x0, fhat, zf, mdl[0], mdl[1], mdl[4], thetas)
+    _theta_sequence(x0, fhat, zf, mdl.Ad0, mdl.Bd0, mdl.cd_map, thetas)
     K, d2f = np.empty((3, 2)), np.empty((3, 3, 3))
     for i in range(k):
         for brake in range(2):
@@ -266,8 +271,8 @@ def _starts(mdl: Arrays, pb: Arrays, zf: FloatArray, zb: FloatArray) -> None:
                 if nd <= 1e-9 * max(nf, 1.0):
                     break
                 qq = (Q[0] * fd[0] ** 2 + Q[1] * fd[1] ** 2 + Q[2] * fd[2] ** 2) / nd**2
-                lam_eff = prm[0] * (nd / nf) * nf / (nf + prm[1])
-                scale = (lam_eff * prm[1] / (2.0 * qq)) ** (1.0 / 3.0) / nd
+                lam_eff = prm.lam * (nd / nf) * nf / (nf + prm.eps)
+                scale = (lam_eff * prm.eps / (2.0 * qq)) ** (1.0 / 3.0) / nd
                 ok = True
                 for a in range(3):
                     ok = ok and abs(fcon[i, a] + fd[a] * scale) <= F[a]

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..._jit import jit
 from ...geometry import FloatArray
-from ._collision import IntArray
+from ._data import IntArray
 
 __all__: list[str] = []
 

@@ -28,7 +28,15 @@ import numpy as np
 from ...geometry import FloatArray, robot_to_world, segment_projection
 from ...params import MpcParams
 from ..base import Observation
-from ._collision import Arrays, IntArray, _collision, _cull_kernel
+from ._collision import _collision, _cull_kernel
+from ._data import (
+    IntArray,
+    ModelArrays,
+    ProblemArrays,
+    ProblemScalars,
+    Workspace,
+    new_workspace_arrays,
+)
 from ._kernels import (
     N_HARD,
     _cost,
@@ -44,10 +52,13 @@ from .model import ClosedLoopModel, _theta_sequence, fill_general_matrices
 __all__ = [
     "COLLISION_PENALTY_PER_M",
     "N_HARD",
-    "Arrays",
     "Evaluation",
     "IntArray",
+    "ModelArrays",
     "MpcProblem",
+    "ProblemArrays",
+    "ProblemScalars",
+    "Workspace",
     "brake_plan",
     "build_problem",
     "commands",
@@ -89,7 +100,8 @@ class MpcProblem:
     kind : 'points' or 'segments'
     n_obstacles : number of obstacles before culling
     reach_m : culling radius around the start position [m]
-    prm : packed scalars ``lambda, eps, r, TV, RV, rho_col, rho_hard, thesis, kind, sharpness``
+    prm : the scalars (lambda, eps, r, TV, RV, rho_col, rho_hard, the distance and the
+        obstacle kind, the sharpness of (5.19)): :class:`ProblemScalars`
     w, Q, F : (k,), (3,), (3,) step weights, force weights, force thresholds
     """
 
@@ -103,7 +115,7 @@ class MpcProblem:
     kind: Literal["points", "segments"]
     n_obstacles: int
     reach_m: float
-    prm: FloatArray
+    prm: ProblemScalars
     w: FloatArray
     Q: FloatArray
     F: FloatArray
@@ -167,12 +179,13 @@ def build_problem(
     raw = obs.points if obstacles == "points" else obs.segments
     reach = reach_radius(model, mpc, x0)
     culled, d0 = _cull(raw, obstacles, x0[:2], reach)
-    prm = np.array([
-        mpc.angle_weight, mpc.eps, mpc.radius_m, mpc.speed_threshold_m_s,
-        mpc.turn_rate_threshold_rad_s, COLLISION_PENALTY_PER_M, HARD_PENALTY,
-        1.0 if mpc.distance == "thesis" else 0.0, 0.0 if obstacles == "points" else 1.0,
-        SHARPNESS,
-    ])  # fmt: skip
+    prm = ProblemScalars(
+        lam=float(mpc.angle_weight), eps=float(mpc.eps), radius_m=float(mpc.radius_m),
+        TV=float(mpc.speed_threshold_m_s), RV=float(mpc.turn_rate_threshold_rad_s),
+        rho_col=COLLISION_PENALTY_PER_M, rho_hard=HARD_PENALTY,
+        thesis_distance=mpc.distance == "thesis", segments=obstacles != "points",
+        sharpness=SHARPNESS,
+    )  # fmt: skip
     return MpcProblem(
         model=model, params=mpc, x0=x0, f_hat=f_hat, f_con=np.clip(f_hat, -F, F),
         obstacles=culled, obstacle_d0=d0, kind=obstacles,
@@ -185,31 +198,36 @@ def build_problem(
 # ---------------------------------------------------------------- Python interface --------
 
 
-def kernel_arrays(problem: MpcProblem) -> tuple[Arrays, Arrays]:
-    """The problem as the tuples the kernels take: model arrays and problem arrays."""
+def kernel_arrays(problem: MpcProblem) -> tuple[ModelArrays, ProblemArrays]:
+    """The problem as the kernels take it: the model's arrays and the problem's."""
     m = problem.model
-    mdl = (m.Ad0, m.Bd0, m.KA, m.KB, m.cd_map, m.ff_map, m.a_inv, m.gen)
-    pb = (problem.x0, problem.f_hat, problem.w, problem.Q, problem.F, problem.obstacles)
-    return mdl, (*pb, problem.prm, problem.f_con, problem.obstacle_d0)
+    mdl = ModelArrays(
+        Ad0=m.Ad0, Bd0=m.Bd0, KA=m.KA, KB=m.KB, cd_map=m.cd_map, ff_map=m.ff_map,
+        a_inv=m.a_inv, gen=m.gen,
+    )  # fmt: skip
+    pb = ProblemArrays(
+        x0=problem.x0, f_hat=problem.f_hat, w=problem.w, Q=problem.Q, F=problem.F,
+        obstacles=problem.obstacles, prm=problem.prm, f_con=problem.f_con,
+        obstacle_d0=problem.obstacle_d0,
+    )  # fmt: skip
+    return mdl, pb
 
 
-def fill_matrices(problem: MpcProblem, z: FloatArray, ws: Arrays) -> bool:
+def fill_matrices(problem: MpcProblem, z: FloatArray, ws: Workspace) -> bool:
     """Prepare ws for the kernels at plan z; returns their ``iso`` flag (E7).
 
     Isotropic models need nothing (the kernels rotate); otherwise scipy fills the matrices.
     """
     m = problem.model
     if not m.isotropic:
-        _theta_sequence(problem.x0, problem.f_hat, z, m.Ad0, m.Bd0, m.cd_map, ws[0])
-        fill_general_matrices(ws[0], m.gen, ws[1], ws[2], ws[3], ws[4])
+        _theta_sequence(problem.x0, problem.f_hat, z, m.Ad0, m.Bd0, m.cd_map, ws.thetas)
+        fill_general_matrices(ws.thetas, m.gen, ws.Ads, ws.Bds, ws.Ads_dtheta, ws.Bds_dtheta)
     return m.isotropic
 
 
-def new_workspace(problem: MpcProblem) -> Arrays:
-    """Scratch arrays of the prediction: thetas, Ads, Bds, dAds, dBds, states, jac."""
-    k = problem.k
-    mats = tuple(np.empty((k, 6, 6)) for _ in range(4))
-    return (np.empty(k), *mats, np.empty((k + 1, 6)), np.empty((k + 1, 6, 2 * k)))
+def new_workspace(problem: MpcProblem) -> Workspace:
+    """Scratch arrays of the prediction of a plan of this problem (:class:`Workspace`)."""
+    return new_workspace_arrays(problem.k)
 
 
 @dataclass(frozen=True, slots=True)
@@ -249,7 +267,7 @@ def evaluate(problem: MpcProblem, z: FloatArray) -> Evaluation:
     hess = np.zeros((n, n))
     for i in range(k):
         L = np.zeros((3, n))
-        L[0, 2 * i], L[1, 2 * i + 1], L[2] = 1.0, 1.0, ws[6][i, 2]
+        L[0, 2 * i], L[1, 2 * i + 1], L[2] = 1.0, 1.0, ws.jac[i, 2]
         hess += L.T @ hblk[i] @ L
     hard, hard_jac = np.empty(N_HARD * k), np.empty((N_HARD * k, n))
     _hard(z, mdl, pb, ws, hard, hard_jac, True)
@@ -267,7 +285,7 @@ def evaluate(problem: MpcProblem, z: FloatArray) -> Evaluation:
         collision=vals[:cnt],
         collision_jac=rows[:cnt],
         collision_step=step[:cnt],
-        states=ws[5].copy(),
+        states=ws.states.copy(),
     )
 
 
@@ -364,9 +382,9 @@ def commands(problem: MpcProblem, z: FloatArray) -> tuple[FloatArray, FloatArray
     mdl, pb = kernel_arrays(problem)
     ws = new_workspace(problem)
     _predict(z, mdl, pb, ws, fill_matrices(problem, z, ws), False)
-    th = ws[0]
+    th = ws.thetas
     zz = z.reshape(-1, 2)
     b = zz @ problem.model.cd_map.T  # (k, 3) robot frame
     x, y = robot_to_world(np.cos(th), np.sin(th), b[:, 0], b[:, 1])
     cd = np.stack([x, y, b[:, 2]], axis=1)
-    return cd, ws[5][1:, :3].copy()
+    return cd, ws.states[1:, :3].copy()

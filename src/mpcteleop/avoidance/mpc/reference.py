@@ -68,7 +68,7 @@ def solve_slsqp(
     """
     k = problem.k
     n = 2 * k
-    rho = float(problem.prm[5])
+    rho = problem.prm.rho_col
     cache = _Cache(problem)
     z_start, s_start = start_point(problem, z0)
     y0 = np.concatenate([z_start, s_start])

@@ -37,7 +37,17 @@ from ..._jit import jit
 from ...geometry import FloatArray
 from ...params import SolverParams
 from ..base import Status
-from ._collision import Arrays, IntArray, _collision, _collision_rows_at
+from ._collision import _collision, _collision_rows_at
+from ._data import (
+    ModelArrays,
+    ProblemArrays,
+    QpArrays,
+    RowArrays,
+    SqpConfig,
+    Workspace,
+    new_workspace_arrays,
+    sqp_config,
+)
 from ._kernels import N_HARD, _cost, _hard, _merit, _predict, fill_general
 from ._qp import _clip_block, _dot, _qp_hessian, _qp_two_phase
 from .problem import MpcProblem, kernel_arrays
@@ -46,15 +56,6 @@ __all__ = ["SolveResult", "SqpSettings", "solve_sqp"]
 
 
 SqpSettings = SolverParams  # the solver's tuning lives with every other parameter
-
-
-def settings_array(st: SolverParams, n_select: int) -> FloatArray:
-    """The settings as the compiled SQP reads them (``cfg``)."""
-    return np.array([
-        st.max_iter, n_select, st.select_margin_m, st.hess_floor, st.slack_reg,
-        st.pred_tol, st.step_tol, st.armijo, st.max_backtrack,
-        0.5 * st.feas_tol_m, 0.5 * st.hard_tol,
-    ], dtype=float)  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,38 +86,38 @@ class SolveResult:
 
 @jit
 def _assemble(
-    z: FloatArray, mdl: Arrays, pb: Arrays, ws: Arrays, iso: bool, cfg: FloatArray,
-    Y: FloatArray, n_act: int, qp: Arrays, rb: Arrays, ri: tuple[IntArray, IntArray],
+    z: FloatArray, mdl: ModelArrays, pb: ProblemArrays, ws: Workspace, iso: bool,
+    cfg: SqpConfig, Y: FloatArray, n_act: int, qp: QpArrays, ra: RowArrays,
     maxviol: FloatArray,
 ) -> tuple[int, float, float]:  # fmt: skip
-    """Evaluate at z and assemble the QP; returns (collision rows, cost, merit).
-
-    qp = (H, g, C, b); rb = (hard values, hard rows, collision values, collision rows);
-    ri = (row step, row obstacle). Rows of C: collision, k + 1 slack bounds, hard.
+    """Evaluate at z into ws and ra, and assemble the QP into qp; returns (collision rows,
+    cost, merit). Rows of C: collision, k + 1 slack bounds, hard. Y (n_act, 2k) holds the
+    normals of the previous QP's active rows (see :func:`._qp._qp_hessian`).
     """
     H, g, C, b = qp
-    hv, hr, cv, cr = rb
-    prm, w, k = pb[6], pb[2], pb[1].shape[0]
+    hv, hr, cv, cr = ra.hard, ra.hard_jac, ra.col, ra.col_jac
+    prm, w, k = pb.prm, pb.w, pb.f_hat.shape[0]
     n, N = 2 * k, 3 * k + 1
-    yes = n > 0  # a run-time flag (see problem._LITERALS)
+    yes = n > 0  # True computed at run time: a literal would compile other callees (_LITERALS)
     _predict(z, mdl, pb, ws, iso, yes)
     grad, hblk = np.empty(n), np.empty((k, 3, 3))
     cost = _cost(z, mdl, pb, ws, grad, hblk, yes)
     _hard(z, mdl, pb, ws, hv, hr, yes)
-    nc = _collision(pb, ws, int(cfg[1]), cfg[2], cv, cr, ri[0], ri[1], maxviol, yes)
+    nc = _collision(pb, ws, cfg.n_select, cfg.select_margin_m, cv, cr, ra.col_step,
+                    ra.col_obst, maxviol, yes)  # fmt: skip
     soft, worst, wmin = 0.0, 0.0, np.inf
     for i in range(k):
-        soft += max(0.0, maxviol[i] - cfg[9])
+        soft += max(0.0, maxviol[i] - cfg.merit_tol_col_m)
         wmin = min(wmin, w[i])
     for r in range(hv.shape[0]):
-        worst = max(worst, hv[r] - cfg[10])
-    jac = ws[6]
+        worst = max(worst, hv[r] - cfg.merit_tol_hard)
+    jac = ws.jac
     He, Hc, hc = np.zeros((n, n)), np.zeros((n, n)), np.empty((3, 3))
     for i in range(k):  # sum_i L_i^T hblk_i L_i, L_i = [e_zf; e_ztau; dtheta], exact (He)
         for a in range(3):  # and with each block clipped (Hc)
             for c in range(3):
                 hc[a, c] = hblk[i, a, c]
-        _clip_block(hc, i - i, 3, cfg[3] * w[i])
+        _clip_block(hc, i - i, 3, cfg.hess_floor * w[i])  # i - i: 0, not a literal (_LITERALS)
         for S, hb in ((He, hblk[i]), (Hc, hc)):
             f, t = 2 * i, 2 * i + 1
             S[f, f] += hb[0, 0]
@@ -132,31 +133,31 @@ def _assemble(
                 for p in range(n):
                     S[p, e] += hb[2, 2] * jac[i, 2, p] * d
     Hz = np.empty((n, n))
-    _qp_hessian(He, Hc, Y, n_act, cfg[3] * wmin, Hz)
+    _qp_hessian(He, Hc, Y, n_act, cfg.hess_floor * wmin, Hz)
     for p in range(N):
-        g[p] = grad[p] if p < n else (prm[5] if p < N - 1 else prm[6])
+        g[p] = grad[p] if p < n else (prm.rho_col if p < N - 1 else prm.rho_hard)
         for e in range(N):
-            H[p, e] = Hz[p, e] if (p < n and e < n) else (cfg[4] if p == e else 0.0)
+            H[p, e] = Hz[p, e] if (p < n and e < n) else (cfg.slack_reg if p == e else 0.0)
     for r in range(nc + k + 1 + hv.shape[0]):
         for p in range(N):
             C[r, p] = 0.0
     for r in range(nc):  # r - d + grad(r - d) dz - s_i <= 0
         for p in range(n):
             C[r, p] = cr[r, p]
-        C[r, n + ri[0][r]], b[r] = -1.0, -cv[r]
+        C[r, n + ra.col_step[r]], b[r] = -1.0, -cv[r]
     for j in range(k + 1):  # s >= 0, sigma >= 0
         C[nc + j, n + j], b[nc + j] = -1.0, 0.0
     for r in range(hv.shape[0]):  # h + grad h dz - sigma <= 0
         for p in range(n):
             C[nc + k + 1 + r, p] = hr[r, p]
         C[nc + k + 1 + r, N - 1], b[nc + k + 1 + r] = -1.0, -hv[r]
-    return nc, cost, cost + prm[5] * soft + prm[6] * worst
+    return nc, cost, cost + prm.rho_col * soft + prm.rho_hard * worst
 
 
 @jit
 def _sqp(
-    Z0: FloatArray, mdl: Arrays, pb: Arrays, iso: bool, cfg: FloatArray, z: FloatArray,
-    hist: FloatArray, states: FloatArray,
+    Z0: FloatArray, mdl: ModelArrays, pb: ProblemArrays, iso: bool, cfg: SqpConfig,
+    z: FloatArray, hist: FloatArray, states: FloatArray,
 ) -> tuple[int, bool, int, int, float, float, float, float]:  # fmt: skip
     """The SQP loop from the best (by the merit) of the starting plans Z0 (c, 2k).
 
@@ -165,20 +166,18 @@ def _sqp(
     Returns (iterations, converged, QP iterations, rows, merit, cost, collision
     violation, hard violation).
     """
-    prm, k = pb[6], pb[1].shape[0]
+    prm, k = pb.prm, pb.f_hat.shape[0]
     n, N, nh = 2 * k, 3 * k + 1, N_HARD * k
-    n_sel, armijo, tc, th = int(cfg[1]), cfg[7], cfg[9], cfg[10]
+    n_sel, armijo, tc, th = cfg.n_select, cfg.armijo, cfg.merit_tol_col_m, cfg.merit_tol_hard
     m_max = k * n_sel + k + 1 + nh
-    ws = (np.empty(k), np.empty((k, 6, 6)), np.empty((k, 6, 6)), np.empty((k, 6, 6)),
-          np.empty((k, 6, 6)), np.empty((k + 1, 6)), np.empty((k + 1, 6, n)))  # fmt: skip
-    H, g, C, b = np.empty((N, N)), np.empty(N), np.empty((m_max, N)), np.empty(m_max)
-    hv, hr, cv, cr = (
-        np.empty(nh),
-        np.empty((nh, n)),
-        np.empty(k * n_sel),
-        np.empty((k * n_sel, n)),
-    )
-    ri = (np.empty(k * n_sel, np.int64), np.empty(k * n_sel, np.int64))
+    ws = new_workspace_arrays(k)
+    qp = QpArrays(np.empty((N, N)), np.empty(N), np.empty((m_max, N)), np.empty(m_max))
+    H, g, C, b = qp
+    ra = RowArrays(
+        np.empty(nh), np.empty((nh, n)), np.empty(k * n_sel), np.empty((k * n_sel, n)),
+        np.empty(k * n_sel, np.int64), np.empty(k * n_sel, np.int64),
+    )  # fmt: skip
+    hr = ra.hard_jac
     rows = np.empty(m_max, np.int64)
     x, xs, u, bs, Y = (
         np.empty(N),
@@ -200,12 +199,11 @@ def _sqp(
             for p in range(n):
                 z[p] = zt[p]
     n_act, conv, qp_total, it, nc = 0, False, 0, 0, 0
-    while it < int(cfg[0]):
+    while it < cfg.max_iter:
         it += 1
         if not iso:
             fill_general(z, mdl, pb, ws)
-        nc, cost, merit = _assemble(z, mdl, pb, ws, iso, cfg, Y, n_act, (H, g, C, b),
-                                    (hv, hr, cv, cr), ri, maxviol)  # fmt: skip
+        nc, cost, merit = _assemble(z, mdl, pb, ws, iso, cfg, Y, n_act, qp, ra, maxviol)
         m = nc + k + 1 + nh
         status, qi = _qp_two_phase(H, g, C, b, nc, k, m, x, u, rows)
         qp_total += qi
@@ -222,15 +220,15 @@ def _sqp(
                 for p in range(n):
                     Y[n_act, p] = C[j, p]
                 n_act += 1
-        model = cost + prm[6] * max(0.0, x[N - 1] - th)  # the merit's dead zone too
+        model = cost + prm.rho_hard * max(0.0, x[N - 1] - th)  # the merit's dead zone too
         for p in range(n):
             model += g[p] * x[p] + 0.5 * x[p] * _dot(H[p], x, n)
         for i in range(k):
-            model += prm[5] * max(0.0, x[n + i] - tc)
+            model += prm.rho_col * max(0.0, x[n + i] - tc)
         pred = merit - model
         hist[it - 1, 0], hist[it - 1, 1], hist[it - 1, 3] = merit, pred, qi
         hist[it - 1, 4] = n_act
-        if pred <= cfg[5] * (1.0 + abs(merit)):
+        if pred <= cfg.pred_tol * (1.0 + abs(merit)):
             conv = True
             break
         for p in range(n):
@@ -240,7 +238,7 @@ def _sqp(
             fill_general(zt, mdl, pb, ws)
         ok = _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0] <= merit - armijo * pred
         if not ok:  # second-order correction: rows shifted by their residual at z + dz
-            _collision_rows_at(pb, ws, nc, ri[0], ri[1], cv_t)
+            _collision_rows_at(pb, ws, nc, ra.col_step, ra.col_obst, cv_t)
             for r in range(m):
                 bs[r] = b[r]
             for r in range(nc):
@@ -254,7 +252,7 @@ def _sqp(
                     fill_general(zt, mdl, pb, ws)
                 ok = _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0] <= merit - armijo * pred
         bt = 0
-        while not ok and bt < int(cfg[8]):
+        while not ok and bt < cfg.max_backtrack:
             bt += 1
             alpha *= 0.5
             for p in range(n):
@@ -272,7 +270,7 @@ def _sqp(
         for p in range(n):
             step = max(step, abs(zt[p] - z[p]))
             z[p] = zt[p]
-        if step <= cfg[6]:
+        if step <= cfg.step_tol:
             conv = True
             break
     if not iso:
@@ -280,7 +278,7 @@ def _sqp(
     phi, cost = _merit(z, mdl, pb, ws, iso, hv_t, maxviol, 0.0, 0.0)
     for i in range(k + 1):
         for p in range(6):
-            states[i, p] = ws[5][i, p]
+            states[i, p] = ws.states[i, p]
     col, hard = 0.0, 0.0
     for i in range(k):
         col = max(col, maxviol[i])
@@ -319,7 +317,7 @@ def solve_sqp(
     z, states = np.empty(2 * problem.k), np.empty((problem.k + 1, 6))
     hist = np.zeros((max(st.max_iter, 1), 5))
     Z0 = np.ascontiguousarray(np.atleast_2d(np.asarray(z0, dtype=float)))
-    out = _sqp(Z0, mdl, pb, problem.model.isotropic, settings_array(st, n_sel), z, hist, states)
+    out = _sqp(Z0, mdl, pb, problem.model.isotropic, sqp_config(st, n_sel), z, hist, states)
     it, conv, qp_total, rows, phi, cost, col, hard = out
     if history is not None:
         history.extend((h[0], h[1], h[2], int(h[3]), int(h[4])) for h in hist[:it])
