@@ -290,6 +290,15 @@ def _sqp(
 History = list[tuple[float, float, float, int, int]]
 
 
+def _status(z: FloatArray, phi: float, col: float, hard: float, st: SolverParams) -> Status:
+    """FAILED when the plan z or its merit phi is not finite or the worst hard violation
+    breaks ``hard_tol``; else SOFT when the worst collision violation col [m] breaks
+    ``feas_tol_m``; else OK."""
+    if not (np.all(np.isfinite(z)) and math.isfinite(phi)) or hard > st.hard_tol:
+        return Status.FAILED
+    return Status.SOFT if col > st.feas_tol_m else Status.OK
+
+
 def solve_sqp(
     problem: MpcProblem, z0: FloatArray, settings: SqpSettings | None = None,
     history: History | None = None,
@@ -322,13 +331,9 @@ def solve_sqp(
     if history is not None:
         history.extend((h[0], h[1], h[2], int(h[3]), int(h[4])) for h in hist[:it])
     col, hard = max(col, 0.0), max(hard, 0.0)
-    if not (np.all(np.isfinite(z)) and math.isfinite(phi)) or hard > st.hard_tol:
-        status = Status.FAILED
+    status = _status(z, phi, col, hard, st)
+    if status == Status.FAILED:
         z = np.where(np.isfinite(z), z, 0.0)
-    elif col > st.feas_tol_m:
-        status = Status.SOFT
-    else:
-        status = Status.OK
     return SolveResult(
         z=z, status=status, objective=float(phi), cost=float(cost), collision_violation_m=col,
         hard_violation=hard, iterations=int(it), converged=bool(conv), qp_iterations=int(qp_total),
