@@ -112,11 +112,12 @@ class SegmentsModel:
         """Feed one sweep (n_units, 2) [m], NaN for no echo; ``pose`` (3,) at the sweep."""
         pts = np.asarray(sweep_points, dtype=float).reshape(-1, 2)
         finite = np.all(np.isfinite(pts), axis=1)
-        self._handed = None
         if self._echoes is not None and pts.shape[0] == self._units.shape[0]:
             self._echoes.push(pts)  # a sweep without echoes ages the memory too (4.17)
+            self._handed = None
         if not finite.any():
-            return
+            return  # nothing new for the extractor or the carving
+        self._handed = None
         origins = None
         if pose is not None and pts.shape[0] == self._units.shape[0]:
             origins = world_points(pose, np.zeros(pts.shape[0]), self._units, self._mode)
