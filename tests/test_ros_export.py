@@ -19,9 +19,9 @@ from rosbags.highlevel import AnyReader
 
 from mpcteleop.cli import main
 from mpcteleop.config import params_from_mapping
-from mpcteleop.geometry import split_point_rows
 from mpcteleop.ros.frames import to_world, yaw_of
-from mpcteleop.ros.trace_export import export_trace, pose_stride
+from mpcteleop.ros.messages import Messages, ros2_typestore
+from mpcteleop.ros.trace_export import ObstacleMarkers, export_trace, pose_stride
 from mpcteleop.sim.trace import Trace
 
 
@@ -181,13 +181,8 @@ def test_solves_walls_and_manifest(trace: Trace, exported) -> None:
     last = msgs["/mpc/obstacles"][-1][1].markers
     seg = next(mk for mk in last if mk.ns == "segments")
     ends = np.array([(p.x, p.y) for p in seg.points]).reshape(-1, 4)
-    # Zero-length segments (echoes no segment explains, E10) are drawn as points.
-    echoes, segments = split_point_rows(trace["segments"])
-    assert len(segments) > 0
-    np.testing.assert_allclose(ends, segments, atol=1e-6)
-    if len(echoes):
-        dots = next(mk for mk in last if mk.ns == "points")
-        np.testing.assert_allclose(np.array([(p.x, p.y) for p in dots.points]), echoes, atol=1e-6)
+    assert len(trace["segments"]) > 0
+    np.testing.assert_allclose(ends, trace["segments"], atol=1e-6)
     walls = msgs["/map_walls"][0][1].markers[0]
     np.testing.assert_allclose(
         np.array([(p.x, p.y) for p in walls.points]).reshape(-1, 4), trace["walls"]
@@ -264,3 +259,18 @@ def test_export_cli_is_atomic_and_names_bad_input(
     assert main(["export", str(tmp_path / "nothing"), str(tmp_path / "b2")]) == 2
     err = capsys.readouterr().err
     assert "trace.npz" in err and not (tmp_path / "b2").exists()
+
+
+def test_zero_length_segments_are_published_as_points() -> None:
+    # A segment model may hand points out as zero-length segments (mapper.echo_points, E10):
+    # /mpc/obstacles shows them with the points, not as invisible zero-length lines.
+    markers = ObstacleMarkers(Messages(ros2_typestore()))
+    points = np.array([[1.0, 2.0]])
+    segments = np.array([[0.0, 0.0, 1.0, 0.0], [3.0, 4.0, 3.0, 4.0]])
+    arr = markers.update(5, points, segments)
+    assert arr is not None
+    by_ns = {mk.ns: mk for mk in arr.markers}
+    lines = np.array([(p.x, p.y) for p in by_ns["segments"].points]).reshape(-1, 4)
+    np.testing.assert_array_equal(lines, segments[:1])
+    dots = np.array([(p.x, p.y) for p in by_ns["points"].points])
+    np.testing.assert_array_equal(dots, [[1.0, 2.0], [3.0, 4.0]])
