@@ -15,7 +15,7 @@ against 0.56 N), so it serves ``mpcteleop lines`` and map building.
 Not a lever either: ``mapper.echo_points`` (the echoes no segment explains handed to
 ``mpc-lines`` as points, E28). It closed the one held-out contact of ``mpc-lines`` but lost
 goals on train (47 of 100 against 51, no collision either way) and on the held-out sweep
-(79 of 200 against 84, and two other contacts against one), so it stays off.
+(79 of 200 against 87, and two other contacts against one), so it stays off.
 """
 
 from __future__ import annotations
