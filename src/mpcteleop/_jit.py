@@ -87,6 +87,8 @@ COMPILED_MODULES: tuple[str, ...] = (
     "robot",
     "master",
     "sim.operators",
+    "sim.watchdog",
+    "sim.plant",
     "avoidance.mpc.model",
     "avoidance.mpc.forecast",
     "avoidance.mpc._data",

@@ -45,7 +45,9 @@ class Master:
         self._limit = np.asarray(params.force_limit)
         self._workspace = np.asarray(params.workspace)
         # Exact decay of the velocity error over one tick for the unsaturated loop.
-        self._decay = math.exp(-params.velocity_gain_1_s * dt_s)
+        self.decay = math.exp(-params.velocity_gain_1_s * dt_s)
+        # The handle's return to the centre while indexing [1/s] (:meth:`centring_velocity`).
+        self.centring_rate = params.index_return_m_s / self._workspace[0]
 
     def initial_state(self, offset: FloatArray) -> MasterState:
         """The handle at rest at the workspace centre, clutch released, with indexing ``offset``
@@ -62,8 +64,7 @@ class Master:
         An exponential return with time constant ``workspace_x / index_return_m_s`` on every
         axis, so all axes arrive together.
         """
-        rate = self.params.index_return_m_s / self._workspace[0]
-        return np.asarray(-rate * state.x)
+        return np.asarray(-self.centring_rate * state.x)
 
     def centred(self, state: MasterState, share: float = 0.05) -> bool:
         """Whether the handle is within ``share`` of its workspace of the centre on every axis."""
@@ -91,7 +92,7 @@ class Master:
             self._mass,
             self._limit,
             self._workspace,
-            self._decay,
+            self.decay,
             self.dt_s,
             x,
             xd,

@@ -100,7 +100,7 @@ class Robot:
     def __init__(self, params: RobotParams, dt_s: float) -> None:
         self.params = params
         self.dt_s = dt_s
-        self._limits = np.array(
+        self.limits = np.array(
             [
                 params.max_speed_m_s,
                 params.max_turn_rate_rad_s,
@@ -134,7 +134,7 @@ class Robot:
             state.omega,
             v_des,
             omega_des,
-            self._limits,
+            self.limits,
             self.params.radius_m,
             walls,
             self.dt_s,

@@ -9,6 +9,8 @@ without an injector, and turning one fault on does not change the others' draws.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..geometry import FloatArray
@@ -52,7 +54,29 @@ class FaultInjector:
             return np.full(3, np.nan)
         return force
 
+    def hand_clean_ticks(self, n: int, dt_s: float) -> int:
+        """How many ticks from tick ``n`` on (ticks at ``m dt_s``) the hand reading is the
+        force unchanged: 0 inside a fault, else the ticks to the next fault's start."""
+        if not self._hand_faults:
+            return 1 << 62
+        if self.hand_reading(n * dt_s, _PROBE) is not _PROBE:
+            return 0
+        starts = (self.params.operator_silent_s, self.params.operator_nan_s)
+        ahead = [m - n for b in starts if b is not None and (m := _first_tick_at(b, dt_s)) > n]
+        return min(ahead, default=1 << 62)  # a start passed is a fault over (NaN)
+
     def solver_fails(self) -> bool:
         """Whether this assistance step is reported failed."""
         p = self.params.solver_fail_prob
         return p > 0.0 and bool(self._rng.random() < p)
+
+
+_PROBE = np.zeros(3)
+
+
+def _first_tick_at(t_s: float, dt_s: float) -> int:
+    """The first tick m with ``m dt_s >= t_s`` (as the loop computes tick times)."""
+    m = max(0, math.ceil(t_s / dt_s) - 1)
+    while m * dt_s < t_s:
+        m += 1
+    return m

@@ -14,6 +14,11 @@ never accumulated. Every rate is an integer number of ticks. Within tick n, in t
 5. **integrate**: the master handle and the robot advance one tick; contact is resolved.
 6. **record** the tick.
 
+Steps 3-6 are one compiled kernel (:mod:`.plant`). Between two events of steps 1-2 (and
+the re-plans of the operator) the force of a driving operator is a law of the handle and
+the robot, and the kernel runs the whole stretch of ticks in one call
+(:meth:`Simulation.advance`); every tick is the same as when stepped alone.
+
 Guards (:mod:`.watchdog`) stand between the hardware and the rest: the hand-force reading
 is checked before anything uses it, a command that is not finite becomes zero, an
 assistance that raises is held (the run goes on), and an assistance that needs sensing
@@ -25,7 +30,7 @@ cache) their kernels before the wall clock starts (:func:`_warm_up`): the manife
 ``realtime_factor`` and ``wall_time_s`` time the loop only, ``warmup_s`` the rest.
 
 :class:`Simulation` holds the wiring and the state, and :meth:`Simulation.step` is the one
-tick above; :func:`run` steps it for a fixed duration, the cockpit steps it against the
+tick above; :func:`run` advances it for a fixed duration, the cockpit steps it against the
 wall clock, and viewers read :meth:`Simulation.snapshot`.
 """
 
@@ -49,9 +54,10 @@ from ..master import Master, MasterState
 from ..params import SystemParams
 from ..robot import Robot
 from ..sonar import SonarRing
-from ..teleop import TeleopController, TeleopState
+from ..teleop import TeleopController
+from . import plant as pl
 from .faults import FaultInjector
-from .operators import Operator, OperatorView
+from .operators import HandLaw, LawOperator, Operator, OperatorView, given_force
 from .record import Recorder, assemble, pad_prediction
 from .snapshot import Snapshot
 from .trace import Trace
@@ -118,30 +124,41 @@ class Simulation:
         self.dt = dt = sim.tick_s
         self._rng = np.random.default_rng(seed)
 
-        self._teleop = TeleopController(params.teleop, dt)
-        self._robot = Robot(params.robot, dt)
+        self._teleop = teleop = TeleopController(params.teleop, dt)
+        self._robot = robot = Robot(params.robot, dt)
         self._master = master = Master(params.master, dt)
         self._ring = SonarRing(params.sonar)
         self._kp = kp = np.asarray(params.teleop.scaling)
         self._workspace = np.asarray(params.master.workspace)
         start = np.asarray(world.start, dtype=float)
 
-        self._r_state = self._robot.initial_state(start)
-        self._m_state = master.initial_state(offset=start / kp)  # X_s = k_p X_m at the start
+        r_state = robot.initial_state(start)
+        m_state = master.initial_state(offset=start / kp)  # X_s = k_p X_m at the start
         if handle_start is not None:
-            self._m_state.x = np.asarray(handle_start, dtype=float).copy()
-        self._t_state = TeleopState.zero()
+            m_state.x = np.asarray(handle_start, dtype=float).copy()
+        self._plant = pl.PlantState(
+            pose=r_state.pose,
+            xd=r_state.xd,
+            speeds=np.zeros(2),
+            handle=m_state.x,
+            handle_rate=m_state.xd,
+            offset=m_state.offset.copy(),
+            filt=np.zeros((3, 3)),
+            hand=np.zeros(3),
+            clock=np.array([-np.inf, 0.0]),  # last good hand sample, last sweep [s]
+            counts=np.zeros(5, dtype=np.int64),
+        )
         self._s_state = self._ring.initial_state()
         self._mapper = mapper = make_obstacle_model(assist.obstacles, params)
-        blocks: list[_WarmsUp] = [self._teleop, master, self._robot, operator, assist]
-        self.warmup_s = _warm_up(blocks if mapper is None else [*blocks, mapper])
-        assist.reset()
         self._faults = FaultInjector(params.faults, seed)
-        self._watchdog = Watchdog(params.watchdog, sim.sonar_period_ticks * dt)
+        self._watchdog = watchdog = Watchdog(params.watchdog, sim.sonar_period_ticks * dt)
         self._w_state = WatchdogState()
-        self._needs_sensing = assist.obstacles != "none"
         self._hold = Hold.NONE
         self._assist_errors: list[str] = []
+        self._plant_params = pl.plant_params(
+            params, teleop, master, robot, watchdog.sonar_timeout_s, assist.obstacles != "none"
+        )
+        self._law_operator = operator if isinstance(operator, LawOperator) else None
 
         self._sonar_every = sim.sonar_period_ticks
         if params.sonar.schedule == "sequential":
@@ -159,9 +176,11 @@ class Simulation:
         self._near = segments_near(world.walls, start[:2], self._near_reach)
         self._obs: Observation | None = None  # the last assistance step's input ...
         self._cmd: AssistCommand | None = None  # ... and output, for snapshots
-        self._contacts = 0
         self.n = 0  # ticks run
         self._wall_s = 0.0  # wall time spent in step [s]
+        blocks: list[_WarmsUp] = [teleop, master, robot, operator, assist, _PlantWarmUp(self)]
+        self.warmup_s = _warm_up(blocks if mapper is None else [*blocks, mapper])
+        assist.reset()
 
     @property
     def t_s(self) -> float:
@@ -170,8 +189,8 @@ class Simulation:
 
     @property
     def pose(self) -> FloatArray:
-        """(3,) the robot pose now."""
-        return self._r_state.pose
+        """(3,) the robot pose now (a copy)."""
+        return self._plant.pose.copy()
 
     def keep_last(self, ticks: int) -> None:
         """From now on keep only about the last ``ticks`` ticks (no :meth:`trace` after)."""
@@ -179,18 +198,43 @@ class Simulation:
 
     def step(self) -> None:
         """Run one tick (the module notes give its order)."""
+        self.advance(1)
+
+    def advance(self, limit: int) -> int:
+        """Run at least one tick and at most ``limit``; return the ticks run.
+
+        Ticks between two events (a sweep, a solve, a command taking over, a re-plan of the
+        operator, a fault of the hand reading) run as one compiled stretch when the operator
+        is a :class:`~.operators.LawOperator` (:mod:`.plant`); every tick is the same either
+        way.
+        """
         wall = time.perf_counter()
-        n, dt, rec = self.n, self.dt, self._rec
-        watchdog, w_state, faults, mapper = (
-            self._watchdog,
-            self._w_state,
-            self._faults,
-            self._mapper,
-        )
-        master, m_state, kp = self._master, self._m_state, self._kp
+        n = self.n
+        self._events(n)
+        law: HandLaw | None = None
+        span = min(limit, self._quiet_ticks(n))
+        operator = self._law_operator
+        if span > 1 and operator is not None and not self._plant.counts[pl.CLUTCH]:
+            law = operator.hand_law(self._view(n))
+        if law is not None and operator is not None:
+            done = self._run(n, min(span, law.ticks), law, missing=False, clutch=False)
+            if done > 1:
+                first = n + 1 - self._rec.base
+                operator.advance(self._rec.arrays["x_s"][first : first + done - 1].copy())
+        else:
+            # 3. operate: any operator, one tick; the reading passes the guard in the kernel
+            action = self.operator.step(self._view(n))
+            reading = self._faults.hand_reading(n * self.dt, action.force)
+            law = given_force(np.zeros(3) if reading is None else np.asarray(reading, dtype=float))
+            done = self._run(n, 1, law, missing=reading is None, clutch=action.clutch)
+        self._wall_s += time.perf_counter() - wall
+        return done
+
+    def _events(self, n: int) -> None:
+        """Steps 1 and 2 of tick ``n`` (sense, avoid), and the command that takes over."""
+        dt, rec, faults, mapper = self.dt, self._rec, self._faults, self._mapper
         t = n * dt
-        x_s = self._r_state.pose
-        xd_s = self._r_state.xd
+        x_s = self._plant.pose.copy()
         if n % _NEAR_REFRESH_TICKS == 0:
             self._near = segments_near(self.world.walls, x_s[:2], self._near_reach)
 
@@ -198,7 +242,7 @@ class Simulation:
         if n % self._sonar_every == 0 and faults.sonar_alive(t):
             self._s_state, sweep = self._ring.sweep(self._s_state, x_s, self.world.walls, self._rng)
             ranges, points = faults.drop_echoes(sweep.ranges, sweep.points)
-            watchdog.sweep_arrived(w_state, t)
+            self._plant.clock[1] = t  # the sweep arrived: sensing is fresh
             rec.sonar_t.append(t)
             rec.sonar_range.append(ranges)
             rec.sonar_points.append(points)
@@ -211,8 +255,8 @@ class Simulation:
             force_hist = rec.window("f_m", lo, n) if n > 0 else np.zeros((0, 3))
             obs = Observation(
                 t_s=t,
-                x_s=x_s.copy(),
-                xd_s=xd_s,
+                x_s=x_s,
+                xd_s=self._plant.xd.copy(),
                 force_t_s=np.arange(lo, n) * dt,
                 force=force_hist,
                 points=mapper.points() if mapper is not None else np.zeros((0, 2)),
@@ -222,71 +266,62 @@ class Simulation:
             if error is not None:
                 self._assist_errors.append(f"t={t:.3f} s: {error}")
             self._hold = Hold.ASSIST_ERROR if cmd.status == Status.ERROR else Hold.NONE
-            self._pending.append((n + self._latency_ticks, watchdog.command(w_state, cmd.c_d)))
+            self._pending.append(
+                (n + self._latency_ticks, self._watchdog.command(self._w_state, cmd.c_d))
+            )
             rec.mpc_rows.append(
                 (t, cmd.status, cmd.solve_ms, cmd.active_constraints, cmd.predicted)
             )
             self._obs, self._cmd = obs, cmd
         pending = self._pending
         while pending and pending[0][0] <= n:
-            self._c_d = pending.pop(0)[1]
-        c_d = self._c_d
+            self._c_d = np.ascontiguousarray(pending.pop(0)[1], dtype=float)
 
-        stale = self._needs_sensing and watchdog.sensing_stale(w_state, t)
-        held = Hold.STALE_SONAR if stale else self._hold
+    def _quiet_ticks(self, n: int) -> int:
+        """Ticks from ``n`` on (n included) before the next event of :meth:`_events`, or a
+        change of the hand reading's faults."""
+        ahead = [
+            _NEAR_REFRESH_TICKS - n % _NEAR_REFRESH_TICKS,
+            self._sonar_every - n % self._sonar_every,
+            self._solve_every - n % self._solve_every,
+            self._faults.hand_clean_ticks(n, self.dt),
+        ]
+        if self._pending:
+            ahead.append(self._pending[0][0] - n)
+        return max(1, min(ahead))
 
-        # 3. operate: the F/T reading passes the watchdog before anything uses it
-        view = _view(t, m_state, x_s, kp, self._workspace, master)
-        action = self.operator.step(view)
-        f_m = watchdog.hand(w_state, t, faults.hand_reading(t, action.force))
-
-        # 4. teleoperate
-        x_m = m_state.x + m_state.offset
-        if action.clutch:
-            # Indexing: the robot holds still, the handle returns to the centre.
-            xd_m_des = master.centring_velocity(m_state)
-            v_des, w_des = 0.0, 0.0
-            f_c: FloatArray = np.zeros(3)
-            self._t_state = TeleopState.zero()
-        else:
-            if m_state.clutch:
-                # Released: re-base the offset so that X_s = k_p X_m again.
-                m_state.offset = x_s / kp - m_state.x
-                x_m = m_state.x + m_state.offset
-            self._t_state, out = self._teleop.step(
-                self._t_state, x_m=x_m, xd_m=m_state.xd, f_m=f_m, x_s=x_s, xd_s=xd_s, c_d=c_d
-            )
-            xd_m_des = out.xd_m_des
-            v_des, w_des = float(out.qd_s_des[0]), float(out.qd_s_des[1])
-            f_c = out.f_c
-        m_state.clutch = action.clutch
-        if held != Hold.NONE:
-            v_des, w_des = 0.0, 0.0  # the robot's own loop brings it to a stop
-
-        # 5. integrate
-        was_in_contact = self._r_state.in_contact
-        self._m_state = master.step(m_state, xd_m_des, f_m)
-        self._r_state = r_state = self._robot.step(self._r_state, v_des, w_des, self._near)
-        if r_state.in_contact and not was_in_contact:
-            self._contacts += 1
-
-        # 6. record
-        i = rec.row(n)
+    def _run(self, n: int, count: int, law: HandLaw, *, missing: bool, clutch: bool) -> int:
+        """Steps 3-6 of ticks ``n`` ... (at most ``count``) in the compiled kernel."""
+        rec = self._rec
+        rec.row(n + count - 1)  # room for the ticks (may drop early rows: base moves)
         a = rec.arrays
-        a["t"][i] = t
-        a["x_s"][i] = x_s
-        a["xd_s"][i] = xd_s
-        a["x_m"][i] = x_m
-        a["x_h"][i] = self._m_state.x
-        a["f_m"][i] = f_m
-        a["f_c"][i] = f_c
-        a["c_d"][i] = c_d
-        a["qd_s_des"][i] = (v_des, w_des)
-        a["collision"][i] = r_state.in_contact
-        a["clutch"][i] = action.clutch
-        a["hold"][i] = held
-        self.n = n + 1
-        self._wall_s += time.perf_counter() - wall
+        rows = pl.TickRows(*(a[name] for name in pl.TickRows._fields))
+        done = pl.run_ticks(
+            n, count, n - rec.base, law, missing, clutch, self._c_d, self._hold, self._near,
+            self._plant, self._plant_params, rows,
+        )  # fmt: skip
+        self.n = n + done
+        return int(done)
+
+    def _view(self, n: int) -> OperatorView:
+        """What the operator perceives at tick ``n`` (copies: the plant state moves on)."""
+        s = self._plant
+        m_state = MasterState(
+            x=s.handle.copy(),
+            xd=s.handle_rate.copy(),
+            offset=s.offset.copy(),
+            clutch=bool(s.counts[pl.CLUTCH]),
+        )
+        return OperatorView(
+            t_s=n * self.dt,
+            x_h=m_state.x,
+            xd_h=m_state.xd,
+            x_s=s.pose.copy(),
+            offset=m_state.offset,
+            scaling=self._kp,
+            workspace=self._workspace,
+            centred=partial(self._master.centred, m_state),
+        )
 
     def snapshot(self) -> Snapshot:
         """The state after the last tick, copied (see :class:`~.snapshot.Snapshot`)."""
@@ -302,16 +337,16 @@ class Simulation:
         return Snapshot(
             tick=self.n,
             t_s=self.t_s,
-            x_s=self._r_state.pose.copy(),
-            xd_s=self._r_state.xd.copy(),
-            x_h=self._m_state.x.copy(),
+            x_s=self._plant.pose.copy(),
+            xd_s=self._plant.xd.copy(),
+            x_h=self._plant.handle.copy(),
             f_m=tick_row("f_m", 3),
             f_c=tick_row("f_c", 3),
             c_d=tick_row("c_d", 3),
             clutch=bool(a["clutch"][last]) if last >= 0 else False,
             hold=int(a["hold"][last]) if last >= 0 else Hold.NONE,
-            in_contact=bool(self._r_state.in_contact),
-            contacts=self._contacts,
+            in_contact=bool(self._plant.counts[pl.IN_CONTACT]),
+            contacts=int(self._plant.counts[pl.CONTACTS]),
             sweep=len(rec.sonar_t),
             sonar_range=_last_or_nan(rec.sonar_range, (n_units,)),
             sonar_points=_last_or_nan(rec.sonar_points, (n_units, 2)),
@@ -352,8 +387,8 @@ class Simulation:
             "params": params_to_dict(params),
             "tick_order": ["sense", "avoid", "operate", "teleoperate", "integrate", "record"],
             "guards": {
-                "rejected_hand_samples": w_state.rejected_hand,
-                "silent_hand_ticks": w_state.silent_ticks,
+                "rejected_hand_samples": int(self._plant.counts[pl.REJECTED_HAND]),
+                "silent_hand_ticks": int(self._plant.counts[pl.SILENT_TICKS]),
                 "rejected_commands": w_state.rejected_command,
                 "assist_errors": len(assist_errors),
                 "first_assist_errors": assist_errors[:5],
@@ -395,8 +430,13 @@ def run(
     sim = Simulation(
         world, params, assist, operator, seed, info, handle_start, capacity_ticks=n_ticks
     )
-    for n in range(n_ticks):
-        sim.step()
+    checks = [1000] + [_OBSERVE_TICKS] * (observer is not None)
+    checks += [_STOP_CHECK_TICKS] * (stop_when is not None)
+    while sim.n < n_ticks:
+        # Stretches end at the ticks after which the callbacks are due.
+        n = sim.n
+        limit = min([n_ticks - n] + [(-n) % every + 1 for every in checks])
+        n = sim.n + sim.advance(limit) - 1  # the last tick run
         if observer is not None and n % _OBSERVE_TICKS == 0:
             observer(sim.snapshot())
         if progress is not None and n % 1000 == 0:
@@ -424,26 +464,6 @@ def _warm_up(blocks: list[_WarmsUp]) -> float:
     return time.perf_counter() - t0
 
 
-def _view(
-    t: float,
-    m_state: MasterState,
-    x_s: FloatArray,
-    kp: FloatArray,
-    workspace: FloatArray,
-    master: Master,
-) -> OperatorView:
-    return OperatorView(
-        t_s=t,
-        x_h=m_state.x,
-        xd_h=m_state.xd,
-        x_s=x_s,
-        offset=m_state.offset,
-        scaling=kp,
-        workspace=workspace,
-        centred=partial(master.centred, m_state),
-    )
-
-
 def _assist_step(
     assist: Assistance, obs: Observation, faults: FaultInjector
 ) -> tuple[AssistCommand, str | None]:
@@ -459,3 +479,25 @@ def _assist_step(
         return assist.step(obs), None
     except Exception as exc:  # any failure of the assistance: hold, record, go on
         return AssistCommand(c_d=np.zeros(3), status=Status.ERROR), f"{type(exc).__name__}: {exc}"
+
+
+class _PlantWarmUp:
+    """Compiles (or loads) :func:`~.plant.run_ticks` for a run, for both kinds of call, on
+    scratch copies of its state and record (the run is left as it was)."""
+
+    def __init__(self, sim: Simulation) -> None:
+        self.sim = sim
+
+    def warmup(self) -> None:
+        sim = self.sim
+        scratch = pl.PlantState(*(np.copy(f) for f in sim._plant))
+        record = sim._rec.arrays
+        rows = pl.TickRows(
+            *(np.zeros((2, *record[k].shape[1:]), record[k].dtype) for k in pl.TickRows._fields)
+        )
+        law = given_force(np.zeros(3))
+        args = (np.zeros(3), 0, sim._near, scratch, sim._plant_params, rows)
+        pl.run_ticks(0, 1, 0, law, False, False, *args)
+        if sim._law_operator is not None:
+            stretch = law._replace(index_limit=np.full(3, np.inf))
+            pl.run_ticks(0, 2, 0, stretch, False, False, *args)

@@ -16,6 +16,10 @@ project's:
 
 Operators that drive (path, careless) index when the handle nears the workspace edge: they
 hold the clutch until the handle is back at the centre.
+
+Between two re-plans the force of a driving operator is a law of the handle and the robot
+(:class:`HandLaw`): such an operator is a :class:`LawOperator`, whose ticks the loop may run
+compiled, a stretch at a time (:mod:`.plant`), with the same force :meth:`step` would give.
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -37,12 +41,20 @@ from ..geometry import FloatArray, robot_to_world, segment_projection
 from ..params import OperatorParams
 
 __all__ = [
+    "LAW_CONSTANT",
+    "LAW_GIVEN",
+    "LAW_IMPEDANCE",
+    "LAW_PUSH",
     "CarelessOperator",
+    "HandLaw",
+    "LawOperator",
     "Operator",
     "OperatorAction",
     "OperatorView",
     "PathOperator",
     "ReplayOperator",
+    "given_force",
+    "law_force",
     "read_force_csv",
     "read_hand_csv",
     "write_hand_csv",
@@ -99,6 +111,87 @@ class Operator(Protocol):
 
     def step(self, view: OperatorView) -> OperatorAction:
         """The hand force and clutch of this tick, from what the operator perceives in ``view``."""
+
+
+LAW_GIVEN = 0  # the force as given (any operator's step, one tick)
+LAW_CONSTANT = 1  # a constant force
+LAW_IMPEDANCE = 2  # the hand impedance toward a handle pose (hand_force)
+LAW_PUSH = 3  # a push toward a world point, the handle turned toward it
+
+_NEVER = 1 << 62  # a law that holds until the hand takes the clutch
+_Z3 = np.zeros(3)
+
+
+class HandLaw(NamedTuple):
+    """The hand force as a law of the handle and the robot, for up to ``ticks`` ticks.
+
+    Attributes
+    ----------
+    kind : one of the ``LAW_*`` codes (:func:`law_force` gives the force of each)
+    ticks : ticks from now for which the law holds (the next re-plan), at most
+    force : (3,) LAW_GIVEN, LAW_CONSTANT: the force [N, N, N m]; LAW_PUSH: the push
+        (f_x, f_y, -) in the frame of the heading toward ``target``
+    target : (3,) LAW_IMPEDANCE: the handle pose aimed at; LAW_PUSH: the world point
+        (x, y, -) pushed toward [m]
+    stiffness, damping, limit : (3,) the hand impedance (LAW_PUSH: the torque's)
+    scaling : (3,) k_p (LAW_PUSH: turns the robot's heading error into handle rotation)
+    index_limit : (3,) handle offsets from the centre at which the hand takes the clutch
+    """
+
+    kind: int
+    ticks: int
+    force: FloatArray
+    target: FloatArray
+    stiffness: FloatArray
+    damping: FloatArray
+    limit: FloatArray
+    scaling: FloatArray
+    index_limit: FloatArray
+
+
+def given_force(force: FloatArray) -> HandLaw:
+    """The law of one tick at which the hand force is ``force`` (3,), whatever it is."""
+    inf = np.full(3, np.inf)  # never indexes: the operator decided its clutch itself
+    return HandLaw(LAW_GIVEN, 1, force, _Z3, _Z3, _Z3, _Z3, _Z3, inf)
+
+
+@jit
+def law_force(law: HandLaw, x_s: FloatArray, x_h: FloatArray, xd_h: FloatArray) -> FloatArray:
+    """The hand force (3,) [N, N, N m] of ``law`` at a tick where the robot is at ``x_s`` and
+    the handle at ``x_h`` with velocity ``xd_h`` (3,).
+
+    LAW_IMPEDANCE is :func:`hand_force`. LAW_PUSH turns ``force`` toward the target and adds
+    the torque ``clip(K_theta e / k_p,theta)`` of the heading error e, wrapped to [-pi, pi).
+    """
+    out = np.empty(3)
+    if law.kind == LAW_IMPEDANCE:
+        hand_force(law.stiffness, law.damping, law.limit, law.target, x_h, xd_h, out)
+    elif law.kind == LAW_PUSH:
+        heading = math.atan2(law.target[1] - x_s[1], law.target[0] - x_s[0])
+        theta = x_s[2]
+        err = theta + (heading - theta + math.pi) % (2.0 * math.pi) - math.pi - theta
+        lim = law.limit[2]
+        out[2] = max(-lim, min(lim, law.stiffness[2] * err / law.scaling[2]))
+        c, s = math.cos(heading), math.sin(heading)
+        out[0] = c * law.force[0] - s * law.force[1]
+        out[1] = s * law.force[0] + c * law.force[1]
+    else:
+        out[:] = law.force
+    return out
+
+
+@runtime_checkable
+class LawOperator(Operator, Protocol):
+    """An operator whose force is a :class:`HandLaw` between its re-plans."""
+
+    def hand_law(self, view: OperatorView) -> HandLaw | None:
+        """Do what :meth:`step` does at this tick before it computes the force, and return
+        the law of the force from this tick on; None (and nothing done) when the hand holds
+        or takes the clutch at this tick, which :meth:`step` then does."""
+
+    def advance(self, poses: FloatArray) -> None:
+        """Do what :meth:`step` does, before the force, at each further tick the loop ran
+        under the law; ``poses`` (k, 3) are the robot poses at those ticks."""
 
 
 def _index_decision(holding: bool, view: OperatorView, margin: float) -> bool:
@@ -216,6 +309,7 @@ class PathOperator:
         self._k = np.asarray(params.stiffness, dtype=float)
         self._b = np.asarray(params.damping, dtype=float)
         self._lim = np.asarray(params.force_limit, dtype=float)
+        self._index_limit: FloatArray | None = None
 
     def _plan(self, seen: FloatArray, view: OperatorView) -> FloatArray:
         self.progress_m = _project_progress(self.path, self.s_cum, seen[:2], self.progress_m)
@@ -256,6 +350,30 @@ class PathOperator:
         hand_force(self._k, self._b, self._lim, self._target_h, view.x_h, view.xd_h, force)
         return OperatorAction(force=force)
 
+    def hand_law(self, view: OperatorView) -> HandLaw | None:
+        """This tick's delay, clutch decision and re-plan as in :meth:`step`; the hand
+        impedance toward the planned handle pose until the next re-plan."""
+        if self.holding or _index_decision(False, view, self.params.index_margin):
+            return None
+        seen = self.delay.push(view.x_s)
+        period = self.plan_period_ticks
+        if self._target_h is None or self._ticks % period == 0:
+            self._target_h = self._plan(seen, view)
+        ticks = period - self._ticks % period
+        self._ticks += 1
+        if self._index_limit is None:
+            self._index_limit = self.params.index_margin * np.asarray(view.workspace, dtype=float)
+        return HandLaw(
+            LAW_IMPEDANCE, ticks, _Z3, self._target_h, self._k, self._b, self._lim,
+            np.asarray(view.scaling, dtype=float), self._index_limit,
+        )  # fmt: skip
+
+    def advance(self, poses: FloatArray) -> None:
+        """The delay line takes ``poses``; no re-plan falls within a law's ticks."""
+        for pose in poses:
+            self.delay.push(pose)
+        self._ticks += poses.shape[0]
+
     @property
     def done(self) -> bool:
         """Whether the operator's progress reached the end of the path."""
@@ -276,8 +394,9 @@ class CarelessOperator:
         self.holding = False
 
     def warmup(self) -> None:
-        """Nothing to compile."""
-        return None  # nothing compiled
+        """Compile (or load) the kernel :func:`law_force`."""
+        view = OperatorView(0.0, _Z3, _Z3, _Z3, _Z3, np.ones(3), np.ones(3), lambda: True)
+        law_force(self._law(view), _Z3, _Z3, _Z3)
 
     def step(self, view: OperatorView) -> OperatorAction:
         """The constant push turned to the start heading or toward ``target`` (then with a
@@ -285,17 +404,33 @@ class CarelessOperator:
         self.holding = _index_decision(self.holding, view, self.params.index_margin)
         if self.holding:
             return OperatorAction(force=np.zeros(3), clutch=True)
-        fx, fy, tau = self.params.push
-        heading = self.start_heading
-        if self.target is not None:
-            delta = self.target - view.x_s[:2]
-            heading = math.atan2(delta[1], delta[0])
-            # Turn the handle toward the target with the hand's rotational stiffness.
-            err = _unwrap_near(heading, float(view.x_s[2])) - float(view.x_s[2])
-            lim = self.params.force_limit[2]
-            tau = max(-lim, min(lim, self.params.stiffness[2] * err / view.scaling[2]))
-        wx, wy = robot_to_world(math.cos(heading), math.sin(heading), fx, fy)
-        return OperatorAction(force=np.array([wx, wy, tau]))
+        return OperatorAction(force=law_force(self._law(view), view.x_s, view.x_h, view.xd_h))
+
+    def hand_law(self, view: OperatorView) -> HandLaw | None:
+        """The push of :meth:`step` while the hand does not take the clutch."""
+        if self.holding or _index_decision(False, view, self.params.index_margin):
+            return None
+        return self._law(view)
+
+    def advance(self, poses: FloatArray) -> None:
+        """Nothing to do: the push has no memory."""
+
+    def _law(self, view: OperatorView) -> HandLaw:
+        p = self.params
+        fx, fy, tau = p.push
+        index_limit = p.index_margin * np.asarray(view.workspace, dtype=float)
+        scaling = np.asarray(view.scaling, dtype=float)
+        if self.target is None:
+            h = self.start_heading
+            wx, wy = robot_to_world(math.cos(h), math.sin(h), fx, fy)
+            force = np.array([wx, wy, tau])
+            return HandLaw(LAW_CONSTANT, _NEVER, force, _Z3, _Z3, _Z3, _Z3, scaling, index_limit)
+        # Pushed toward the target, the handle turned there with the hand's stiffness.
+        target = np.array([self.target[0], self.target[1], 0.0])
+        stiffness = np.asarray(p.stiffness, dtype=float)
+        limit = np.asarray(p.force_limit, dtype=float)
+        force = np.array([fx, fy, 0.0])
+        return HandLaw(LAW_PUSH, _NEVER, force, target, stiffness, _Z3, limit, scaling, index_limit)
 
 
 _CSV_HEADER = ("t", "f_x", "f_y", "tau")

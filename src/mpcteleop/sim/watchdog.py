@@ -1,28 +1,31 @@
 """The loop's guards: stale and implausible data never reach the robot (E16).
 
-The :class:`Watchdog` block checks what arrives from the hardware before the controller
-uses it, with the limits of :class:`~mpcteleop.params.WatchdogParams`:
+What arrives from the hardware is checked before the controller uses it, with the limits
+of :class:`~mpcteleop.params.WatchdogParams`:
 
 - a hand-force sample that is not finite or beyond ``hand_force_max`` is rejected and
-  counted; the last good sample is held for at most ``operator_timeout_s`` (a zero-order
-  hold over a short gap, as a fieldbus does), then the force is zero (a released handle);
+  counted (:func:`guard_hand`, run by the plant ticks of :mod:`.plant`); the last good
+  sample is held for at most ``operator_timeout_s`` (a zero-order hold over a short gap,
+  as a fieldbus does), then the force is zero (a released handle);
 - an assistance that needs sensing and has had no sweep for ``sonar_timeout_periods``
-  sonar periods cannot vouch for the robot, which is brought to a stop and held (``HOLD``);
-- a command that is not finite is replaced by zero and counted.
+  sonar periods cannot vouch for the robot, which is brought to a stop and held (``HOLD``,
+  also by the plant ticks, with :attr:`Watchdog.sonar_timeout_s`);
+- a command that is not finite is replaced by zero and counted (:meth:`Watchdog.command`).
 
 Hold reasons are recorded per tick in the trace (``hold``), with these codes.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
+from .._jit import jit
 from ..geometry import FloatArray
 from ..params import WatchdogParams
 
-__all__ = ["HOLD_NAMES", "Hold", "Watchdog", "WatchdogState"]
+__all__ = ["HOLD_NAMES", "Hold", "Watchdog", "WatchdogState", "guard_hand"]
 
 
 class Hold:
@@ -42,14 +45,46 @@ HOLD_NAMES: dict[int, str] = {
 
 @dataclass(slots=True)
 class WatchdogState:
-    """What the watchdog remembers: the last good hand sample and the counters."""
+    """What the watchdog remembers of the commands (the hand guard's state lives with the
+    plant ticks, :class:`~.plant.PlantState`, which run :func:`guard_hand`)."""
 
-    last_sweep_s: float = 0.0
-    hand: FloatArray = field(default_factory=lambda: np.zeros(3))
-    hand_t_s: float = -np.inf
-    rejected_hand: int = 0
     rejected_command: int = 0
-    silent_ticks: int = 0
+
+
+@jit
+def guard_hand(
+    sample: FloatArray,
+    missing: bool,
+    t_s: float,
+    hand: FloatArray,
+    clock: FloatArray,
+    counts: np.ndarray,
+    hand_max: FloatArray,
+    timeout_s: float,
+) -> FloatArray:
+    """The hand force (3,) to use at ``t_s``, given the ``sample`` (3,) that arrived (none
+    when ``missing``).
+
+    A sample that is finite and within ``hand_max`` is accepted: it becomes ``hand`` (3,),
+    the last good sample, at time ``clock[0]``. Otherwise (counted in ``counts[0]``, or
+    ``counts[1]`` when missing) the last good sample holds for ``timeout_s``, then the force
+    is zero. A NaN fails every comparison, so it is rejected too.
+    """
+    if not missing:
+        if (
+            abs(sample[0]) <= hand_max[0]
+            and abs(sample[1]) <= hand_max[1]
+            and (abs(sample[2]) <= hand_max[2])
+        ):
+            hand[:] = sample
+            clock[0] = t_s
+            return sample.copy()
+        counts[0] += 1
+    else:
+        counts[1] += 1
+    if t_s - clock[0] <= timeout_s:
+        return hand.copy()
+    return np.zeros(3)
 
 
 class Watchdog:
@@ -58,32 +93,6 @@ class Watchdog:
     def __init__(self, params: WatchdogParams, sonar_period_s: float) -> None:
         self.params = params
         self.sonar_timeout_s = params.sonar_timeout_periods * sonar_period_s
-        self._max_list = [float(v) for v in params.hand_force_max]
-
-    def hand(self, state: WatchdogState, t_s: float, sample: FloatArray | None) -> FloatArray:
-        """The hand force to use at ``t_s`` given the sample that arrived (None: none)."""
-        if sample is not None:
-            # Per tick: plain floats, as numpy's reductions cost tens of us on 3-vectors; a
-            # NaN fails every comparison, so it is rejected too.
-            fx, fy, tau = sample.tolist()
-            mx, my, mt = self._max_list
-            if abs(fx) <= mx and abs(fy) <= my and abs(tau) <= mt:
-                state.hand, state.hand_t_s = sample, t_s
-                return sample
-            state.rejected_hand += 1
-        else:
-            state.silent_ticks += 1
-        if t_s - state.hand_t_s <= self.params.operator_timeout_s:
-            return state.hand
-        return np.zeros(3)
-
-    def sweep_arrived(self, state: WatchdogState, t_s: float) -> None:
-        """Note a delivered sonar sweep."""
-        state.last_sweep_s = t_s
-
-    def sensing_stale(self, state: WatchdogState, t_s: float) -> bool:
-        """Whether the sonar data is older than the timeout."""
-        return t_s - state.last_sweep_s > self.sonar_timeout_s + 1e-12
 
     def command(self, state: WatchdogState, c_d: FloatArray) -> FloatArray:
         """``c_d`` if finite, else zero (counted)."""

@@ -1,0 +1,260 @@
+"""The compiled plant ticks: hand, guard, controller, handle and robot, one tick or many.
+
+Steps 3-6 of a tick of :mod:`.loop` (operate, teleoperate, integrate, record) are one
+compiled kernel, :func:`run_ticks`. The loop calls it for one tick with the hand force the
+operator gave (any operator, the clutch, injected faults), or for a stretch of ticks between
+two events (a sweep, a solve, a re-plan of the operator) when the operator's force over that
+stretch is a law of the handle and the robot (:class:`HandLaw`): a 60 s run is then a few
+thousand kernel calls instead of 60,000 rounds of Python. Either way each tick runs the same
+compiled code, so a stretch is bit for bit the ticks it replaces (``tests/test_plant.py``).
+
+The kernels of the blocks do the physics: :func:`~mpcteleop.teleop.controller_tick` (3.13)-
+(3.24), :func:`~mpcteleop.master.handle_tick`, :func:`~mpcteleop.robot.drive_tick`, the
+hand :func:`~mpcteleop.sim.operators.law_force` and the guard
+:func:`~mpcteleop.sim.watchdog.guard_hand`; this module is their wiring.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import jit
+from ..geometry import FloatArray
+from ..master import Master, handle_tick
+from ..params import SystemParams
+from ..robot import Robot, drive_tick
+from ..teleop import TeleopController, controller_tick
+from .operators import LAW_GIVEN, HandLaw, law_force
+from .watchdog import Hold, guard_hand
+
+__all__ = ["PlantParams", "PlantState", "TickRows", "plant_params", "run_ticks"]
+
+# Rows of PlantState.counts.
+IN_CONTACT, CLUTCH, REJECTED_HAND, SILENT_TICKS, CONTACTS = range(5)
+_HOLD_NONE, _HOLD_STALE = Hold.NONE, Hold.STALE_SONAR  # plain ints: numba reads no class
+
+
+class PlantState(NamedTuple):
+    """Everything the plant ticks change, as arrays the kernel updates in place.
+
+    pose, xd : (3,) robot pose [m, m, rad] and task velocity (3.26); speeds : (2,) (v, omega)
+    handle, handle_rate : (3,) handle pose and velocity about the workspace centre;
+    offset : (3,) indexing offset: the controller sees ``handle + offset``
+        (:mod:`~mpcteleop.master`)
+    filt : (3, 3) the controller's filter states (3.15)
+    hand : (3,) the last hand sample the guard accepted; clock : (2,) its time and the time
+        of the last sonar sweep [s]
+    counts : (5,) int: in contact, clutch held, rejected hand samples, silent ticks, contact
+        onsets (the rows named by this module's constants)
+    """
+
+    pose: FloatArray
+    xd: FloatArray
+    speeds: FloatArray
+    handle: FloatArray
+    handle_rate: FloatArray
+    offset: FloatArray
+    filt: FloatArray
+    hand: FloatArray
+    clock: FloatArray
+    counts: np.ndarray
+
+
+class PlantParams(NamedTuple):
+    """The constants of the plant ticks, taken from the blocks once per run."""
+
+    dt: float
+    gains: FloatArray  # (5, 3) the controller's a, Lambda, k_p, Omega, Sigma
+    k_h: float
+    w_x: float
+    w_c: float
+    filter_g: float  # (3.15) discretised
+    scaling: FloatArray  # (3,) k_p
+    mass: FloatArray  # (3,) handle
+    force_limit: FloatArray  # (3,) handle actuators
+    workspace: FloatArray  # (3,) handle half-range
+    decay: float  # the handle's velocity loop over one tick
+    centring_rate: float  # the handle's return to the centre while indexing [1/s]
+    limits: FloatArray  # (4,) robot max speed, turn rate, accelerations
+    radius: float  # robot footprint [m]
+    hand_max: FloatArray  # (3,) the guard's plausible hand force
+    hand_timeout_s: float  # the guard's hold of the last good sample
+    sonar_timeout_s: float  # sensing older than this holds the robot (when it is needed)
+    needs_sensing: bool
+
+
+def plant_params(
+    params: SystemParams,
+    teleop: TeleopController,
+    master: Master,
+    robot: Robot,
+    sonar_timeout_s: float,
+    needs_sensing: bool,
+) -> PlantParams:
+    """The constants of the plant ticks of a run, from its blocks and parameters."""
+    tp, mp, wp = params.teleop, params.master, params.watchdog
+    return PlantParams(
+        dt=params.sim.tick_s,
+        gains=teleop.gains,
+        k_h=tp.k_h,
+        w_x=tp.w_x,
+        w_c=tp.w_c,
+        filter_g=teleop.gain,
+        scaling=np.asarray(tp.scaling, dtype=float),
+        mass=np.asarray(mp.mass, dtype=float),
+        force_limit=np.asarray(mp.force_limit, dtype=float),
+        workspace=np.asarray(mp.workspace, dtype=float),
+        decay=master.decay,
+        centring_rate=master.centring_rate,
+        limits=robot.limits,
+        radius=params.robot.radius_m,
+        hand_max=np.asarray(wp.hand_force_max, dtype=float),
+        hand_timeout_s=wp.operator_timeout_s,
+        sonar_timeout_s=sonar_timeout_s,
+        needs_sensing=needs_sensing,
+    )
+
+
+class TickRows(NamedTuple):
+    """The recorder's per-tick arrays (:mod:`.record`), written row by row."""
+
+    t: FloatArray
+    x_s: FloatArray
+    xd_s: FloatArray
+    x_m: FloatArray
+    x_h: FloatArray
+    f_m: FloatArray
+    f_c: FloatArray
+    c_d: FloatArray
+    qd_s_des: FloatArray
+    collision: np.ndarray
+    clutch: np.ndarray
+    hold: np.ndarray
+
+
+@jit
+def _indexes(law: HandLaw, handle: FloatArray) -> bool:
+    """Whether a driving hand would take the clutch now: the handle at the index margin."""
+    for i in range(3):  # noqa: SIM110 - numba compiles no generator expression
+        if abs(handle[i]) >= law.index_limit[i]:
+            return True
+    return False
+
+
+@jit
+def run_ticks(
+    n0: int,
+    count: int,
+    row0: int,
+    law: HandLaw,
+    sample_missing: bool,
+    clutch: bool,
+    c_d: FloatArray,
+    hold: int,
+    walls: FloatArray,
+    s: PlantState,
+    p: PlantParams,
+    rows: TickRows,
+) -> int:
+    """Run ticks ``n0`` ... ``n0 + count - 1``: steps 3-6 of :mod:`.loop`, recorded from row
+    ``row0``; return the ticks run.
+
+    The hand force is ``law``'s (:data:`LAW_GIVEN`: ``law.force`` as the sensor read it,
+    NaN included; none at all when ``sample_missing``); it passes the guard
+    (:func:`~.watchdog.guard_hand`) before anything uses it. ``clutch`` holds the clutch
+    (indexing: the robot holds still, the handle returns to the centre); releasing it
+    re-bases the offset so that ``X_s = k_p X_m`` again. ``hold`` is the loop's hold reason;
+    stale sensing (:attr:`PlantParams.needs_sensing`) holds the robot too. The command ``c_d``
+    (3,) and the walls near the robot (M, 4) hold for every tick.
+
+    A stretch (``count`` > 1) stops early, before the tick at which a driving hand would
+    take the clutch (:func:`_indexes`), so that the loop's operator does that tick.
+    """
+    filt_new = np.empty((3, 3))
+    out = np.empty(8)
+    handle_new, rate_new = np.empty(3), np.empty(3)
+    drive = np.empty(6)
+    zero3 = np.zeros(3)
+    g = p.gains
+    for k in range(count):
+        if k > 0 and law.kind != LAW_GIVEN and _indexes(law, s.handle):
+            return k
+        n = n0 + k
+        t = n * p.dt
+        i = row0 + k
+        x_s, xd_s = s.pose.copy(), s.xd.copy()
+
+        # 3. operate: the reading passes the guard before anything uses it
+        f_m = guard_hand(
+            law_force(law, x_s, s.handle, s.handle_rate),
+            sample_missing,
+            t,
+            s.hand,
+            s.clock,
+            s.counts[REJECTED_HAND : SILENT_TICKS + 1],
+            p.hand_max,
+            p.hand_timeout_s,
+        )
+        held = hold
+        if p.needs_sensing and t - s.clock[1] > p.sonar_timeout_s + 1e-12:
+            held = _HOLD_STALE
+
+        # 4. teleoperate
+        x_m = s.handle + s.offset
+        if clutch:
+            xd_m_des = -p.centring_rate * s.handle
+            v_des, w_des = 0.0, 0.0
+            f_c = zero3
+            s.filt[:, :] = 0.0
+        else:
+            if s.counts[CLUTCH]:
+                s.offset[:] = x_s / p.scaling - s.handle
+                x_m = s.handle + s.offset
+            controller_tick(
+                g, p.k_h, p.w_x, p.w_c, p.filter_g, s.filt, x_m, s.handle_rate, f_m, x_s, xd_s,
+                c_d, filt_new, out,
+            )  # fmt: skip
+            s.filt[:, :] = filt_new
+            xd_m_des = out[0:3]
+            v_des, w_des = out[3], out[4]
+            f_c = out[5:8]
+        s.counts[CLUTCH] = clutch
+        if held != _HOLD_NONE:
+            v_des, w_des = 0.0, 0.0  # the robot's own loop brings it to a stop
+
+        # 5. integrate
+        handle_tick(
+            s.handle, s.handle_rate, xd_m_des, f_m, p.mass, p.force_limit, p.workspace,
+            p.decay, p.dt, handle_new, rate_new,
+        )  # fmt: skip
+        s.handle[:] = handle_new
+        s.handle_rate[:] = rate_new
+        was_in_contact = s.counts[IN_CONTACT]
+        v, w, contact = drive_tick(
+            s.pose, s.speeds[0], s.speeds[1], v_des, w_des, p.limits, p.radius, walls, p.dt,
+            drive,
+        )  # fmt: skip
+        s.pose[:] = drive[0:3]
+        s.xd[:] = drive[3:6]
+        s.speeds[0], s.speeds[1] = v, w
+        s.counts[IN_CONTACT] = contact
+        if contact and not was_in_contact:
+            s.counts[CONTACTS] += 1
+
+        # 6. record
+        rows.t[i] = t
+        rows.x_s[i] = x_s
+        rows.xd_s[i] = xd_s
+        rows.x_m[i] = x_m
+        rows.x_h[i] = handle_new
+        rows.f_m[i] = f_m
+        rows.f_c[i] = f_c
+        rows.c_d[i] = c_d
+        rows.qd_s_des[i, 0] = v_des
+        rows.qd_s_des[i, 1] = w_des
+        rows.collision[i] = contact
+        rows.clutch[i] = clutch
+        rows.hold[i] = held
+    return count
