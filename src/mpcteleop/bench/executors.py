@@ -254,10 +254,12 @@ class DaskExecutor(_ContextMixin):
     def as_completed(self, futures: Iterable[ResultFuture]) -> Iterator[ResultFuture]:
         """Yield ``futures`` as the cluster finishes them; a failed one raises in ``result``."""
         # The client is not the process-wide default, so as_completed gets its event loop.
-        done = self._distributed.as_completed(
-            list(futures), loop=self._client.loop, raise_errors=False
+        done: Iterator[ResultFuture] = iter(
+            self._distributed.as_completed(
+                list(futures), loop=self._client.loop, raise_errors=False
+            )
         )
-        return iter(done)
+        return done
 
     def close(self) -> None:
         """Close the client; the cluster itself is left running."""

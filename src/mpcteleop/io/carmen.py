@@ -223,13 +223,14 @@ def _odometry(rows: list[FloatArray]) -> Odometry:
     return Odometry(times_s=a[:, 6], poses=a[:, 0:3], tv_m_s=a[:, 3], rv_rad_s=a[:, 4])
 
 
-def scan_points(scans: LaserScans, beams: FloatArray | None = None) -> FloatArray:
+def scan_points(scans: LaserScans, beams: np.ndarray | None = None) -> FloatArray:
     """World points of every beam of every scan, (4.15)/(5.5): (K, n, 2) [m], NaN no echo.
 
     Thesis mode (E13): the scan pose plus the range along the beam. ``beams`` selects a
     subset of the beam indices.
     """
-    idx = np.arange(scans.angles_rad.shape[0]) if beams is None else np.asarray(beams)
+    n = scans.angles_rad.shape[0]
+    idx = np.arange(n) if beams is None else np.asarray(beams, dtype=np.intp)
     r = scans.ranges_m[:, idx]
     ang = scans.poses[:, 2:3] + scans.angles_rad[idx][None, :]
     return np.stack((scans.poses[:, 0:1] + r * np.cos(ang),

@@ -56,7 +56,8 @@ Record = tuple[int, str, bytes | memoryview]  # (stamp [ns], topic, serialised m
 
 
 def _ns(t: np.ndarray) -> np.ndarray:
-    return np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+    ns: np.ndarray = np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+    return ns
 
 
 def trace_params(trace: Trace, source: object = "trace") -> SystemParams:
