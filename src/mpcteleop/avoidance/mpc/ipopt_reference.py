@@ -145,7 +145,9 @@ class IpoptReference:
             problem,
             np.ascontiguousarray(z) if np.all(np.isfinite(z)) else z_start,
             iterations=int(stats.get("iter_count", 0)),
-            converged=bool(stats.get("success", False)),
+            # Only a true convergence: IPOPT's "Solved To Acceptable Level" can also be a
+            # stall with a dual infeasibility of 1e5, on a slope the SQP then descends.
+            converged=stats.get("return_status") == "Solve_Succeeded",
             evaluations=int(stats.get("n_call_nlp_f", 0)),
             feas_tol_m=self.feas_tol_m,
             hard_tol=self.hard_tol,
