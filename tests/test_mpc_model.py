@@ -108,7 +108,7 @@ def test_rollout_matches_stepwise_scipy_and_its_jacobian_fd(
         Ad, Bd = discretise(*continuous_matrices(teleop, th), 0.2)
         c, s = math.cos(th), math.sin(th)
         R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-        x = Ad @ x + Bd @ np.concatenate([f_hat[i], R @ model.cd_map @ z[2 * i : 2 * i + 2]])
+        x = Ad @ x + Bd @ np.concatenate([f_hat[i], R @ model.arrays.cd_map @ z[2 * i : 2 * i + 2]])
         assert np.allclose(r.states[i + 1], x, atol=1e-12)
     h = 1e-6
     assert r.jacobian is not None
@@ -128,10 +128,10 @@ def test_decision_variable_is_the_felt_force() -> None:
         c, s = math.cos(th), math.sin(th)
         R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
         z = np.array([1.5, -0.3])
-        c_d = R @ model.cd_map @ z
+        c_d = R @ model.arrays.cd_map @ z
         f_c = (J @ J.T @ c_d) / np.asarray(THESIS.admittance)
         assert np.allclose(f_c, J @ z)
-        assert np.allclose(model.a_inv * (R @ model.ff_map @ z), J @ z)
+        assert np.allclose(model.arrays.a_inv * (R @ model.arrays.ff_map @ z), J @ z)
 
 
 @pytest.mark.parametrize("teleop", [THESIS, SKEWED], ids=["thesis", "skewed"])
@@ -143,6 +143,7 @@ def test_model_felt_force_is_the_loops(teleop: TeleopParams) -> None:
     for th in (0.0, 0.9, -2.5):
         c, s = math.cos(th), math.sin(th)
         R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-        c_d = R @ model.cd_map @ z
+        c_d = R @ model.arrays.cd_map @ z
         want = felt_force_of_command(teleop, th, c_d)
-        np.testing.assert_allclose(model.a_inv * (R @ model.ff_map @ z), want, atol=1e-12)
+        felt = model.arrays.a_inv * (R @ model.arrays.ff_map @ z)
+        np.testing.assert_allclose(felt, want, atol=1e-12)

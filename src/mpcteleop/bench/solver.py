@@ -130,7 +130,7 @@ def make_episodes(
             cmd = driver.step(obs)
             z = np.zeros(2 * mpc.horizon_steps)
             prob = build_problem(obs, model, mpc, kind)
-            z[:2] = np.linalg.lstsq(model.cd_map, _body(cmd.c_d, x[2]), rcond=None)[0]
+            z[:2] = np.linalg.lstsq(model.arrays.cd_map, _body(cmd.c_d, x[2]), rcond=None)[0]
             f_now = np.tile(force[-1], (mpc.horizon_steps, 1))
             x = rollout(model, prob.x0, f_now, z, with_jacobian=False).states[1]
         episodes.append(episode)

@@ -44,12 +44,12 @@ GraphKey = tuple[Any, ...]
 
 def graph_key(problem: MpcProblem, capacity: int) -> GraphKey:
     """What a graph is built from: shape, model constants, weights and scalars."""
-    m = problem.model
+    m = problem.model.arrays
     consts = (m.Ad0, m.Bd0, m.cd_map, m.ff_map, m.a_inv, m.gen, problem.prm)
     data = b"".join(np.ascontiguousarray(a, dtype=float).tobytes() for a in consts)
     weights = (problem.w, problem.Q, problem.F)
     wdata = b"".join(np.ascontiguousarray(a, dtype=float).tobytes() for a in weights)
-    return (problem.k, problem.kind, capacity, m.isotropic, data, wdata)
+    return (problem.k, problem.kind, capacity, problem.model.isotropic, data, wdata)
 
 
 def pack(problem: MpcProblem, capacity: int) -> FloatArray:
@@ -138,13 +138,13 @@ def _predict(
     ca: Any, problem: MpcProblem, z: Any, x0: Any, f_hat: Any
 ) -> tuple[list[Any], list[Any]]:
     """States X_0..X_k and headings theta_0..theta_{k-1} of (4.14), E7, symbolic."""
-    m = problem.model
+    m = problem.model.arrays
     X, states, thetas = x0, [x0], []
     for i in range(problem.k):
         th = X[2]
         c, s = ca.cos(th), ca.sin(th)
         b = ca.mtimes(m.cd_map, z[2 * i : 2 * i + 2])  # c_d in the robot frame (E18)
-        if m.isotropic:  # X_i = T (Ad0 T^T X + Bd0 T^T U), T^T U = [R^T f_hat; b]
+        if problem.model.isotropic:  # X_i = T (Ad0 T^T X + Bd0 T^T U), T^T U = [R^T f_hat; b]
             px, py = _rot(c, -s, X[0], X[1])
             vx, vy = _rot(c, -s, X[3], X[4])
             fx, fy = _rot(c, -s, f_hat[i, 0], f_hat[i, 1])
@@ -166,7 +166,7 @@ def _predict(
 
 def _felt(ca: Any, problem: MpcProblem, zi: Any, th: Any) -> Any:
     """``f_c = a^-1 R(theta) ff_map z_i`` (3.24), E3, E18 (3,), symbolic."""
-    m = problem.model
+    m = problem.model.arrays
     bb = ca.mtimes(m.ff_map, zi)
     rx, ry = _rot(ca.cos(th), ca.sin(th), bb[0], bb[1])
     return ca.vertcat(m.a_inv[0] * rx, m.a_inv[1] * ry, m.a_inv[2] * bb[2])

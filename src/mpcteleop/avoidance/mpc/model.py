@@ -27,6 +27,7 @@ from ..._jit import jit
 from ...geometry import FloatArray, robot_to_world
 from ...params import TeleopParams
 from ...teleop import felt_velocity, projections, robot_jacobian
+from ._data import ModelArrays
 
 __all__ = [
     "ClosedLoopModel",
@@ -93,27 +94,15 @@ class ClosedLoopModel:
     ----------
     teleop : the controller parameters the model is built from
     step_s : T_s [s]
-    Ad0, Bd0 : (6, 6) ZOH matrices at theta = 0
-    KA, KB : (6, 6) ``G Ad0 - Ad0 G`` and ``G Bd0 - Bd0 G``: d/dtheta in the rotated frame
-    cd_map : (3, 2) c_d in the robot frame per unit of z [m/s per N, rad/s per N m]
-    ff_map : (3, 2) ``P_uxx^+ P_uxc cd_map`` (3.24), E3, robot frame, by
-        :func:`~mpcteleop.teleop.felt_velocity`
-    a_inv : (3,) the inverse admittance [N/(m/s), N/(m/s), N m/(rad/s)]
-    gen : (28,) ``P_uxx(0), P_uxc(0)`` (row-major), a, Omega, C, k_h, T_s: the data of
+    arrays : the matrices the kernels read (:class:`._data.ModelArrays`); ``gen`` holds
+        ``P_uxx(0), P_uxc(0)`` (row-major), a, Omega, C, k_h, T_s for
         :func:`fill_general_matrices`
     isotropic : whether the rotation shortcut is exact
     """
 
     teleop: TeleopParams
     step_s: float
-    Ad0: FloatArray
-    Bd0: FloatArray
-    KA: FloatArray
-    KB: FloatArray
-    cd_map: FloatArray
-    ff_map: FloatArray
-    a_inv: FloatArray
-    gen: FloatArray
+    arrays: ModelArrays
     isotropic: bool
 
 
@@ -141,18 +130,19 @@ def build_model(teleop: TeleopParams, step_s: float) -> ClosedLoopModel:
     scale = 1.0 / np.linalg.norm(a_inv[:, None] * felt, axis=0)
     a, om = teleop.admittance, teleop.omega
     iso = math.isclose(a[0], a[1], rel_tol=1e-12) and math.isclose(om[0], om[1], rel_tol=1e-12)
+    scalars = [teleop.cutoff_rad_s, teleop.k_h, step_s]
     return ClosedLoopModel(
         teleop=teleop,
         step_s=step_s,
-        Ad0=Ad0,
-        Bd0=Bd0,
-        KA=_GEN @ Ad0 - Ad0 @ _GEN,
-        KB=_GEN @ Bd0 - Bd0 @ _GEN,
-        cd_map=np.ascontiguousarray(J0 * scale[None, :]),
-        ff_map=np.ascontiguousarray(felt * scale[None, :]),
-        a_inv=a_inv,
-        gen=np.concatenate(
-            [proj0.uxx.ravel(), proj0.uxc.ravel(), a, om, [teleop.cutoff_rad_s, teleop.k_h, step_s]]
+        arrays=ModelArrays(
+            Ad0=Ad0,
+            Bd0=Bd0,
+            KA=_GEN @ Ad0 - Ad0 @ _GEN,
+            KB=_GEN @ Bd0 - Bd0 @ _GEN,
+            cd_map=np.ascontiguousarray(J0 * scale[None, :]),
+            ff_map=np.ascontiguousarray(felt * scale[None, :]),
+            a_inv=a_inv,
+            gen=np.concatenate([proj0.uxx.ravel(), proj0.uxc.ravel(), a, om, scalars]),
         ),
         isotropic=iso,
     )
@@ -263,10 +253,11 @@ def step_matrices(
     k = thetas.shape[0]
     Ads, Bds, dAds, dBds = (np.empty((k, 6, 6)) for _ in range(4))
     th = np.ascontiguousarray(thetas, dtype=float)
+    m = model.arrays
     if model.isotropic:
-        _rotated_matrices(th, model.Ad0, model.Bd0, model.KA, model.KB, Ads, Bds, dAds, dBds)
+        _rotated_matrices(th, m.Ad0, m.Bd0, m.KA, m.KB, Ads, Bds, dAds, dBds)
     else:
-        fill_general_matrices(th, model.gen, Ads, Bds, dAds, dBds)
+        fill_general_matrices(th, m.gen, Ads, Bds, dAds, dBds)
     return Ads, Bds, dAds, dBds
 
 
@@ -366,9 +357,10 @@ def rollout(
     z = np.ascontiguousarray(z, dtype=float)
     k = f_hat.shape[0]
     thetas = np.empty(k)
-    _theta_sequence(x0, f_hat, z, model.Ad0, model.Bd0, model.cd_map, thetas)
+    m = model.arrays
+    _theta_sequence(x0, f_hat, z, m.Ad0, m.Bd0, m.cd_map, thetas)
     Ads, Bds, dAds, dBds = step_matrices(model, thetas)
     states = np.empty((k + 1, 6))
     jac = np.empty((k + 1, 6, 2 * k)) if with_jacobian else np.empty((1, 1, 1))
-    _rollout_kernel(x0, f_hat, z, Ads, Bds, dAds, dBds, model.cd_map, states, jac, with_jacobian)
+    _rollout_kernel(x0, f_hat, z, Ads, Bds, dAds, dBds, m.cd_map, states, jac, with_jacobian)
     return Rollout(states=states, jacobian=jac if with_jacobian else None, thetas=thetas)

@@ -200,17 +200,12 @@ def build_problem(
 
 def kernel_arrays(problem: MpcProblem) -> tuple[ModelArrays, ProblemArrays]:
     """The problem as the kernels take it: the model's arrays and the problem's."""
-    m = problem.model
-    mdl = ModelArrays(
-        Ad0=m.Ad0, Bd0=m.Bd0, KA=m.KA, KB=m.KB, cd_map=m.cd_map, ff_map=m.ff_map,
-        a_inv=m.a_inv, gen=m.gen,
-    )  # fmt: skip
     pb = ProblemArrays(
         x0=problem.x0, f_hat=problem.f_hat, w=problem.w, Q=problem.Q, F=problem.F,
         obstacles=problem.obstacles, prm=problem.prm, f_con=problem.f_con,
         obstacle_d0=problem.obstacle_d0,
     )  # fmt: skip
-    return mdl, pb
+    return problem.model.arrays, pb
 
 
 def fill_matrices(problem: MpcProblem, z: FloatArray, ws: Workspace) -> bool:
@@ -218,11 +213,11 @@ def fill_matrices(problem: MpcProblem, z: FloatArray, ws: Workspace) -> bool:
 
     Isotropic models need nothing (the kernels rotate); otherwise scipy fills the matrices.
     """
-    m = problem.model
-    if not m.isotropic:
+    if not problem.model.isotropic:
+        m = problem.model.arrays
         _theta_sequence(problem.x0, problem.f_hat, z, m.Ad0, m.Bd0, m.cd_map, ws.thetas)
         fill_general_matrices(ws.thetas, m.gen, ws.Ads, ws.Bds, ws.Ads_dtheta, ws.Bds_dtheta)
-    return m.isotropic
+    return problem.model.isotropic
 
 
 def new_workspace(problem: MpcProblem) -> Workspace:
@@ -369,7 +364,7 @@ def nearest_point(problem: MpcProblem) -> FloatArray | None:
 
 def first_command(problem: MpcProblem, z: FloatArray) -> FloatArray:
     """The move applied now (4.25): ``c_d = R(theta_0) cd_map z_1`` (3,) [m/s, m/s, rad/s]."""
-    th, m = float(problem.x0[2]), problem.model.cd_map
+    th, m = float(problem.x0[2]), problem.model.arrays.cd_map
     z0, z1 = float(z[0]), float(z[1])
     b0, b1 = m[0, 0] * z0 + m[0, 1] * z1, m[1, 0] * z0 + m[1, 1] * z1
     x, y = robot_to_world(math.cos(th), math.sin(th), b0, b1)
@@ -384,7 +379,7 @@ def commands(problem: MpcProblem, z: FloatArray) -> tuple[FloatArray, FloatArray
     _predict(z, mdl, pb, ws, fill_matrices(problem, z, ws), False)
     th = ws.thetas
     zz = z.reshape(-1, 2)
-    b = zz @ problem.model.cd_map.T  # (k, 3) robot frame
+    b = zz @ problem.model.arrays.cd_map.T  # (k, 3) robot frame
     x, y = robot_to_world(np.cos(th), np.sin(th), b[:, 0], b[:, 1])
     cd = np.stack([x, y, b[:, 2]], axis=1)
     return cd, ws.states[1:, :3].copy()
