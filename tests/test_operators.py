@@ -11,6 +11,7 @@ import pytest
 from mpcteleop.avoidance.base import NoAssistance
 from mpcteleop.errors import FormatError
 from mpcteleop.params import OperatorParams, SystemParams
+from mpcteleop.sim.hand import delay_push, path_memory
 from mpcteleop.sim.loop import run
 from mpcteleop.sim.operators import (
     CarelessOperator,
@@ -84,3 +85,13 @@ def test_path_operator_follows_its_path_in_free_space() -> None:
     segs = np.hstack([path[:-1], path[1:]])
     assert point_segment_distance(xy, segs).min(axis=1).max() < 0.5
     assert trace["clutch"].any()  # a 5 m route needs indexing with a 1.5 m reach
+
+
+def test_delay_line_gives_out_the_pose_of_delay_ticks_ago() -> None:
+    """The operator sees the robot ``D`` ticks late: after push m it gets push max(0, m - D)."""
+    rng = np.random.default_rng(4)
+    for delay in (0, 1, 7, 150):
+        memory = path_memory(delay)
+        poses = rng.random((3 * delay + 5, 3))
+        for m, pose in enumerate(poses):
+            np.testing.assert_array_equal(delay_push(memory, pose), poses[max(0, m - delay)])

@@ -86,7 +86,7 @@ COMPILED_MODULES: tuple[str, ...] = (
     "teleop",
     "robot",
     "master",
-    "sim.operators",
+    "sim.hand",
     "sim.watchdog",
     "sim.plant",
     "avoidance.mpc.model",

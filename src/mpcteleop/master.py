@@ -22,7 +22,10 @@ from ._jit import jit
 from .geometry import FloatArray
 from .params import MasterParams
 
-__all__ = ["Master", "MasterState", "handle_tick"]
+__all__ = ["CENTRED_SHARE", "Master", "MasterState", "handle_tick"]
+
+#: The handle counts as centred (indexing ends) within this share of its workspace.
+CENTRED_SHARE = 0.05
 
 
 @dataclass(slots=True)
@@ -66,7 +69,7 @@ class Master:
         """
         return np.asarray(-self.centring_rate * state.x)
 
-    def centred(self, state: MasterState, share: float = 0.05) -> bool:
+    def centred(self, state: MasterState, share: float = CENTRED_SHARE) -> bool:
         """Whether the handle is within ``share`` of its workspace of the centre on every axis."""
         ws = self.params.workspace
         return all(abs(x) <= share * w for x, w in zip(state.x.tolist(), ws, strict=True))

@@ -57,7 +57,8 @@ from ..sonar import SonarRing
 from ..teleop import TeleopController
 from . import plant as pl
 from .faults import FaultInjector
-from .operators import HandLaw, LawOperator, Operator, OperatorView, given_force
+from .hand import LAW_INDEXING, HandLaw, given_force
+from .operators import LawOperator, Operator, OperatorView
 from .record import Recorder, assemble, pad_prediction
 from .snapshot import Snapshot
 from .trace import Trace
@@ -171,6 +172,8 @@ class Simulation:
         if keep_ticks is not None:
             keep_ticks = max(keep_ticks, self._window_ticks)
         self._rec = Recorder(capacity_ticks, keep_ticks)
+        self._rows_of: dict[str, np.ndarray] | None = None  # the arrays of ...
+        self._rows: pl.TickRows | None = None  # ... their rows for the plant kernel
         self._pending: list[tuple[int, FloatArray]] = []
         self._c_d: FloatArray = np.zeros(3)
         self._near = segments_near(world.walls, start[:2], self._near_reach)
@@ -203,10 +206,10 @@ class Simulation:
     def advance(self, limit: int) -> int:
         """Run at least one tick and at most ``limit``; return the ticks run.
 
-        Ticks between two events (a sweep, a solve, a command taking over, a re-plan of the
-        operator, a fault of the hand reading) run as one compiled stretch when the operator
-        is a :class:`~.operators.LawOperator` (:mod:`.plant`); every tick is the same either
-        way.
+        Ticks between two events (a sweep, a solve, a command taking over, a refresh of the
+        walls near the robot, a fault of the hand reading, the operator taking or letting go
+        of the clutch) run as one compiled stretch when the operator is a
+        :class:`~.operators.LawOperator` (:mod:`.plant`); every tick is the same either way.
         """
         wall = time.perf_counter()
         n = self.n
@@ -214,13 +217,11 @@ class Simulation:
         law: HandLaw | None = None
         span = min(limit, self._quiet_ticks(n))
         operator = self._law_operator
-        if span > 1 and operator is not None and not self._plant.counts[pl.CLUTCH]:
+        if span > 1 and operator is not None:
             law = operator.hand_law(self._view(n))
-        if law is not None and operator is not None:
-            done = self._run(n, min(span, law.ticks), law, missing=False, clutch=False)
-            if done > 1:
-                first = n + 1 - self._rec.base
-                operator.advance(self._rec.arrays["x_s"][first : first + done - 1].copy())
+        if law is not None:
+            clutch = law.kind == LAW_INDEXING
+            done = self._run(n, min(span, law.ticks), law, missing=False, clutch=clutch)
         else:
             # 3. operate: any operator, one tick; the reading passes the guard in the kernel
             action = self.operator.step(self._view(n))
@@ -294,8 +295,10 @@ class Simulation:
         """Steps 3-6 of ticks ``n`` ... (at most ``count``) in the compiled kernel."""
         rec = self._rec
         rec.row(n + count - 1)  # room for the ticks (may drop early rows: base moves)
-        a = rec.arrays
-        rows = pl.TickRows(*(a[name] for name in pl.TickRows._fields))
+        rows = self._rows
+        if rows is None or self._rows_of is not rec.arrays:  # grown, or early rows dropped
+            self._rows_of = a = rec.arrays
+            rows = self._rows = pl.TickRows(*(a[name] for name in pl.TickRows._fields))
         done = pl.run_ticks(
             n, count, n - rec.base, law, missing, clutch, self._c_d, self._hold, self._near,
             self._plant, self._plant_params, rows,

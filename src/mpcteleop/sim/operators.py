@@ -17,9 +17,10 @@ project's:
 Operators that drive (path, careless) index when the handle nears the workspace edge: they
 hold the clutch until the handle is back at the centre.
 
-Between two re-plans the force of a driving operator is a law of the handle and the robot
-(:class:`HandLaw`): such an operator is a :class:`LawOperator`, whose ticks the loop may run
-compiled, a stretch at a time (:mod:`.plant`), with the same force :meth:`step` would give.
+Until it changes its clutch, the force of a driving operator is a law of the handle, the
+robot and its own memory (:class:`~.hand.HandLaw`, compiled in :mod:`.hand`): such an
+operator is a :class:`LawOperator`, whose ticks the loop may run compiled, a stretch at a
+time (:mod:`.plant`), with the force :meth:`step` would give.
 """
 
 from __future__ import annotations
@@ -30,35 +31,45 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from .._input import MAX_FORCE_N, MAX_REPLAY_TIME_S, MAX_TORQUE_N_M, read_text
-from .._jit import jit
 from ..errors import FormatError
-from ..geometry import FloatArray, robot_to_world, segment_projection
+from ..geometry import FloatArray, robot_to_world
 from ..params import OperatorParams
+from .hand import (
+    LAW_CONSTANT,
+    LAW_PATH,
+    LAW_PUSH,
+    NEVER,
+    NO_PATH,
+    HandLaw,
+    PathPlan,
+    delay_push,
+    indexing_law,
+    law_force,
+    path_force,
+    path_memory,
+    polyline_arclength,
+)
 
 __all__ = [
-    "LAW_CONSTANT",
-    "LAW_GIVEN",
-    "LAW_IMPEDANCE",
-    "LAW_PUSH",
     "CarelessOperator",
-    "HandLaw",
     "LawOperator",
     "Operator",
     "OperatorAction",
     "OperatorView",
     "PathOperator",
     "ReplayOperator",
-    "given_force",
-    "law_force",
     "read_force_csv",
     "read_hand_csv",
     "write_hand_csv",
 ]
+
+
+_Z3 = np.zeros(3)  # the laws' unused vectors (read, never written)
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,85 +124,22 @@ class Operator(Protocol):
         """The hand force and clutch of this tick, from what the operator perceives in ``view``."""
 
 
-LAW_GIVEN = 0  # the force as given (any operator's step, one tick)
-LAW_CONSTANT = 1  # a constant force
-LAW_IMPEDANCE = 2  # the hand impedance toward a handle pose (hand_force)
-LAW_PUSH = 3  # a push toward a world point, the handle turned toward it
-
-_NEVER = 1 << 62  # a law that holds until the hand takes the clutch
-_Z3 = np.zeros(3)
-
-
-class HandLaw(NamedTuple):
-    """The hand force as a law of the handle and the robot, for up to ``ticks`` ticks.
-
-    Attributes
-    ----------
-    kind : one of the ``LAW_*`` codes (:func:`law_force` gives the force of each)
-    ticks : ticks from now for which the law holds (the next re-plan), at most
-    force : (3,) LAW_GIVEN, LAW_CONSTANT: the force [N, N, N m]; LAW_PUSH: the push
-        (f_x, f_y, -) in the frame of the heading toward ``target``
-    target : (3,) LAW_IMPEDANCE: the handle pose aimed at; LAW_PUSH: the world point
-        (x, y, -) pushed toward [m]
-    stiffness, damping, limit : (3,) the hand impedance (LAW_PUSH: the torque's)
-    scaling : (3,) k_p (LAW_PUSH: turns the robot's heading error into handle rotation)
-    index_limit : (3,) handle offsets from the centre at which the hand takes the clutch
-    """
-
-    kind: int
-    ticks: int
-    force: FloatArray
-    target: FloatArray
-    stiffness: FloatArray
-    damping: FloatArray
-    limit: FloatArray
-    scaling: FloatArray
-    index_limit: FloatArray
-
-
-def given_force(force: FloatArray) -> HandLaw:
-    """The law of one tick at which the hand force is ``force`` (3,), whatever it is."""
-    inf = np.full(3, np.inf)  # never indexes: the operator decided its clutch itself
-    return HandLaw(LAW_GIVEN, 1, force, _Z3, _Z3, _Z3, _Z3, _Z3, inf)
-
-
-@jit
-def law_force(law: HandLaw, x_s: FloatArray, x_h: FloatArray, xd_h: FloatArray) -> FloatArray:
-    """The hand force (3,) [N, N, N m] of ``law`` at a tick where the robot is at ``x_s`` and
-    the handle at ``x_h`` with velocity ``xd_h`` (3,).
-
-    LAW_IMPEDANCE is :func:`hand_force`. LAW_PUSH turns ``force`` toward the target and adds
-    the torque ``clip(K_theta e / k_p,theta)`` of the heading error e, wrapped to [-pi, pi).
-    """
-    out = np.empty(3)
-    if law.kind == LAW_IMPEDANCE:
-        hand_force(law.stiffness, law.damping, law.limit, law.target, x_h, xd_h, out)
-    elif law.kind == LAW_PUSH:
-        heading = math.atan2(law.target[1] - x_s[1], law.target[0] - x_s[0])
-        theta = x_s[2]
-        err = theta + (heading - theta + math.pi) % (2.0 * math.pi) - math.pi - theta
-        lim = law.limit[2]
-        out[2] = max(-lim, min(lim, law.stiffness[2] * err / law.scaling[2]))
-        c, s = math.cos(heading), math.sin(heading)
-        out[0] = c * law.force[0] - s * law.force[1]
-        out[1] = s * law.force[0] + c * law.force[1]
-    else:
-        out[:] = law.force
-    return out
+def _takes_clutch(holding: bool, view: OperatorView, margin: float) -> bool | None:
+    """For :meth:`LawOperator.hand_law`: True when the hand holds the clutch at this tick,
+    False when it drives, None at the tick it lets go (which :meth:`~Operator.step` does)."""
+    if holding:
+        return None if view.centred() else True
+    return _index_decision(False, view, margin)
 
 
 @runtime_checkable
 class LawOperator(Operator, Protocol):
-    """An operator whose force is a :class:`HandLaw` between its re-plans."""
+    """An operator whose force is a :class:`~.hand.HandLaw` until it changes its clutch."""
 
     def hand_law(self, view: OperatorView) -> HandLaw | None:
-        """Do what :meth:`step` does at this tick before it computes the force, and return
-        the law of the force from this tick on; None (and nothing done) when the hand holds
-        or takes the clutch at this tick, which :meth:`step` then does."""
-
-    def advance(self, poses: FloatArray) -> None:
-        """Do what :meth:`step` does, before the force, at each further tick the loop ran
-        under the law; ``poses`` (k, 3) are the robot poses at those ticks."""
+        """The law of the force from this tick on, having done what :meth:`step` does at
+        this tick outside the law; None (and nothing done) at a tick where the hand lets go
+        of the clutch, which :meth:`step` then does."""
 
 
 def _index_decision(holding: bool, view: OperatorView, margin: float) -> bool:
@@ -203,88 +151,12 @@ def _index_decision(holding: bool, view: OperatorView, margin: float) -> bool:
     return abs(x[0]) >= margin * w[0] or abs(x[1]) >= margin * w[1] or abs(x[2]) >= margin * w[2]
 
 
-class _Delay:
-    """A fixed delay line of robot poses, in ticks: the operator's reaction delay."""
-
-    def __init__(self, ticks: int) -> None:
-        self.ticks = ticks
-        self.buffer: list[FloatArray] = []
-        self.head = 0
-
-    def push(self, x: FloatArray) -> FloatArray:
-        """Store this tick's pose (the loop hands over a fresh array) and return the oldest."""
-        if len(self.buffer) <= self.ticks:
-            self.buffer.append(x)
-            return self.buffer[0]
-        self.buffer[self.head] = x
-        self.head = (self.head + 1) % len(self.buffer)
-        return self.buffer[self.head]
-
-
-def _polyline_arclength(path: FloatArray) -> FloatArray:
-    seg = np.hypot(*np.diff(path, axis=0).T)
-    return np.concatenate([[0.0], np.cumsum(seg)])
-
-
-def _point_at(path: FloatArray, s_cum: FloatArray, s: float) -> FloatArray:
-    s = min(max(s, 0.0), float(s_cum[-1]))
-    return np.array([np.interp(s, s_cum, path[:, 0]), np.interp(s, s_cum, path[:, 1])])
-
-
-_PROGRESS_WINDOW_M = 1.0  # how far ahead of its last place the operator looks for the next
-_STALL_SPEED_M_S = 0.03  # the robot counts as held still below this speed
-_STALL_S = 1.0  # after this long held still, the operator re-aims ...
-_REAIM_SPEED_M_S = 0.3  # ... moving its aim along the path at this speed
-
-
-def _project_progress(path: FloatArray, s_cum: FloatArray, p: FloatArray, s_min: float) -> float:
-    """Arc length of the path point nearest to p within ``[s_min, s_min + window]``.
-
-    Progress never goes back, and never jumps to a far leg of the route that happens to
-    pass near the robot (a pushed-back robot keeps its place on the path).
-    """
-    a, b = path[:-1], path[1:]
-    ab = b - a
-    length = np.sqrt(np.maximum((ab * ab).sum(axis=1), 1e-18))  # > 0 at a repeated waypoint
-    r, _, _ = segment_projection(p, b, a)  # r = 0 at a, 1 at b
-    s = s_cum[:-1] + r * length
-    s = np.clip(s, s_min, s_min + _PROGRESS_WINDOW_M)
-    s = np.clip(s, s_cum[:-1], s_cum[1:])  # stay on each leg
-    r = (s - s_cum[:-1]) / length
-    closest = a + r[:, None] * ab
-    d = np.hypot(*(closest - p).T)
-    inside = (s >= s_min - 1e-9) & (s <= s_min + _PROGRESS_WINDOW_M + 1e-9)
-    d = np.where(inside, d, np.inf)
-    if not np.isfinite(d).any():
-        return s_min
-    return max(float(s[int(np.argmin(d))]), s_min)
-
-
-def _unwrap_near(angle: float, reference: float) -> float:
-    return reference + (angle - reference + math.pi) % (2.0 * math.pi) - math.pi
-
-
-@jit
-def hand_force(
-    stiffness: FloatArray,
-    damping: FloatArray,
-    limit: FloatArray,
-    target_h: FloatArray,
-    x_h: FloatArray,
-    xd_h: FloatArray,
-    out: FloatArray,
-) -> None:
-    """Hand impedance ``clip(K (target - x_h) - B xd_h, -limit, limit)`` [N, N, N m] -> out."""
-    for i in range(3):
-        f = stiffness[i] * (target_h[i] - x_h[i]) - damping[i] * xd_h[i]
-        out[i] = min(limit[i], max(-limit[i], f))
-
-
 class PathOperator:
     """Follows an intended path of waypoints with a hand impedance and a reaction delay.
 
     The intent (the carrot and the handle pose it asks for) is re-planned every
     ``plan_period_ticks``; the hand impedance acts every tick, as the physical hand does.
+    Both are the compiled :func:`~.hand.path_force`, on the memory :attr:`memory`.
     """
 
     name = "path"
@@ -293,86 +165,68 @@ class PathOperator:
         self, params: OperatorParams, path: FloatArray, tick_s: float, plan_period_ticks: int = 1
     ) -> None:
         self.params = params
-        self.path = np.asarray(path, dtype=float).reshape(-1, 2)
+        self.path = np.ascontiguousarray(np.asarray(path, dtype=float).reshape(-1, 2))
         if self.path.shape[0] < 2:
             raise ValueError("an intended path needs at least two waypoints")
-        self.s_cum = _polyline_arclength(self.path)
+        self.s_cum = polyline_arclength(self.path)
         self.plan_period_ticks = plan_period_ticks
-        self.delay = _Delay(ticks=round(params.reaction_delay_s / tick_s))
-        self.progress_m = 0.0
+        self.memory = path_memory(round(params.reaction_delay_s / tick_s))
         self.holding = False
-        self._ticks = 0
-        self._tick_s = tick_s
-        self._last_seen: FloatArray | None = None
-        self._stalled_s = 0.0
-        self._target_h: FloatArray | None = None
+        self._plan_dt = plan_period_ticks * tick_s
         self._k = np.asarray(params.stiffness, dtype=float)
         self._b = np.asarray(params.damping, dtype=float)
         self._lim = np.asarray(params.force_limit, dtype=float)
-        self._index_limit: FloatArray | None = None
 
-    def _plan(self, seen: FloatArray, view: OperatorView) -> FloatArray:
-        self.progress_m = _project_progress(self.path, self.s_cum, seen[:2], self.progress_m)
-        # A stalled operator (the robot held still for a while) aims further along the path,
-        # as a person does at a corner the robot cannot take.
-        dt = self.plan_period_ticks * self._tick_s
-        moved = math.hypot(*(seen[:2] - self._last_seen)) if self._last_seen is not None else 1.0
-        self._last_seen = seen[:2].copy()
-        self._stalled_s = self._stalled_s + dt if moved < _STALL_SPEED_M_S * dt else 0.0
-        if self._stalled_s > _STALL_S:
-            self.progress_m = min(self.progress_m + _REAIM_SPEED_M_S * dt, float(self.s_cum[-1]))
-        carrot = _point_at(self.path, self.s_cum, self.progress_m + self.params.lookahead_m)
-        to_carrot = carrot - seen[:2]
-        heading = float(seen[2])
-        if math.hypot(to_carrot[0], to_carrot[1]) > 0.05:
-            heading = _unwrap_near(math.atan2(to_carrot[1], to_carrot[0]), heading)
-        # The robot pose the operator asks for, and the handle pose that asks for it.
-        wanted = np.array([carrot[0], carrot[1], heading])
-        return np.asarray(wanted / view.scaling - view.offset)
+    @property
+    def progress_m(self) -> float:
+        """Arc length of the operator's place on its path [m]."""
+        return float(self.memory.progress[0])
 
     def warmup(self) -> None:
-        """Compile (or load) the hand-impedance kernel :func:`hand_force`."""
-        hand_force(self._k, self._b, self._lim, np.zeros(3), np.zeros(3), np.zeros(3), np.empty(3))
+        """Compile (or load) the kernels :func:`~.hand.path_force` and
+        :func:`~.hand.delay_push`, on a scratch memory."""
+        view = OperatorView(0.0, _Z3, _Z3, _Z3, _Z3, np.ones(3), np.ones(3), lambda: True)
+        law = self._law(view)
+        scratch = path_memory(self.memory.delay.shape[0] - 1)
+        law = law._replace(plan=law.plan._replace(memory=scratch))
+        path_force(law, delay_push(scratch, _Z3), _Z3, _Z3, False)
 
     def step(self, view: OperatorView) -> OperatorAction:
         """The hand impedance's force toward the handle pose that asks for the carrot on the path,
         planned from the delayed robot pose every ``plan_period_ticks``; the clutch held while
         indexing."""
-        seen = self.delay.push(view.x_s)
-        was_holding = self.holding
-        self.holding = _index_decision(self.holding, view, self.params.index_margin)
-        if self.holding:
+        holding = _index_decision(self.holding, view, self.params.index_margin)
+        seen = delay_push(self.memory, view.x_s)
+        if holding:
+            self.holding = True
             return OperatorAction(force=np.zeros(3), clutch=True)
-        if self._target_h is None or was_holding or self._ticks % self.plan_period_ticks == 0:
-            self._target_h = self._plan(seen, view)
-        self._ticks += 1
-        force = np.empty(3)
-        hand_force(self._k, self._b, self._lim, self._target_h, view.x_h, view.xd_h, force)
-        return OperatorAction(force=force)
+        replan, self.holding = self.holding, False  # re-plan on letting the clutch go
+        return OperatorAction(force=path_force(self._law(view), seen, view.x_h, view.xd_h, replan))
 
     def hand_law(self, view: OperatorView) -> HandLaw | None:
-        """This tick's delay, clutch decision and re-plan as in :meth:`step`; the hand
-        impedance toward the planned handle pose until the next re-plan."""
-        if self.holding or _index_decision(False, view, self.params.index_margin):
+        """The path law (its re-plans included), or the clutch held until the handle is
+        centred."""
+        clutch = _takes_clutch(self.holding, view, self.params.index_margin)
+        if clutch is None:
             return None
-        seen = self.delay.push(view.x_s)
-        period = self.plan_period_ticks
-        if self._target_h is None or self._ticks % period == 0:
-            self._target_h = self._plan(seen, view)
-        ticks = period - self._ticks % period
-        self._ticks += 1
-        if self._index_limit is None:
-            self._index_limit = self.params.index_margin * np.asarray(view.workspace, dtype=float)
-        return HandLaw(
-            LAW_IMPEDANCE, ticks, _Z3, self._target_h, self._k, self._b, self._lim,
-            np.asarray(view.scaling, dtype=float), self._index_limit,
-        )  # fmt: skip
+        law = self._law(view)
+        if clutch:
+            self.holding = True
+            return indexing_law(view.workspace, law.plan)
+        return law
 
-    def advance(self, poses: FloatArray) -> None:
-        """The delay line takes ``poses``; no re-plan falls within a law's ticks."""
-        for pose in poses:
-            self.delay.push(pose)
-        self._ticks += poses.shape[0]
+    def _law(self, view: OperatorView) -> HandLaw:
+        plan = PathPlan(  # plain float and int: the compiled kernels' types stay fixed
+            True, self.path, self.s_cum, float(self.params.lookahead_m),
+            int(self.plan_period_ticks), float(self._plan_dt),
+            np.asarray(view.offset, dtype=float), np.asarray(view.scaling, dtype=float),
+            self.memory,
+        )  # fmt: skip
+        index_limit = self.params.index_margin * np.asarray(view.workspace, dtype=float)
+        scaling = plan.scaling
+        return HandLaw(
+            LAW_PATH, NEVER, _Z3, _Z3, self._k, self._b, self._lim, scaling, index_limit, plan
+        )
 
     @property
     def done(self) -> bool:
@@ -407,13 +261,12 @@ class CarelessOperator:
         return OperatorAction(force=law_force(self._law(view), view.x_s, view.x_h, view.xd_h))
 
     def hand_law(self, view: OperatorView) -> HandLaw | None:
-        """The push of :meth:`step` while the hand does not take the clutch."""
-        if self.holding or _index_decision(False, view, self.params.index_margin):
+        """The push of :meth:`step`, or the clutch held until the handle is centred."""
+        clutch = _takes_clutch(self.holding, view, self.params.index_margin)
+        if clutch is None:
             return None
-        return self._law(view)
-
-    def advance(self, poses: FloatArray) -> None:
-        """Nothing to do: the push has no memory."""
+        self.holding = clutch
+        return indexing_law(view.workspace) if clutch else self._law(view)
 
     def _law(self, view: OperatorView) -> HandLaw:
         p = self.params
@@ -424,13 +277,17 @@ class CarelessOperator:
             h = self.start_heading
             wx, wy = robot_to_world(math.cos(h), math.sin(h), fx, fy)
             force = np.array([wx, wy, tau])
-            return HandLaw(LAW_CONSTANT, _NEVER, force, _Z3, _Z3, _Z3, _Z3, scaling, index_limit)
+            return HandLaw(
+                LAW_CONSTANT, NEVER, force, _Z3, _Z3, _Z3, _Z3, scaling, index_limit, NO_PATH
+            )
         # Pushed toward the target, the handle turned there with the hand's stiffness.
         target = np.array([self.target[0], self.target[1], 0.0])
         stiffness = np.asarray(p.stiffness, dtype=float)
         limit = np.asarray(p.force_limit, dtype=float)
         force = np.array([fx, fy, 0.0])
-        return HandLaw(LAW_PUSH, _NEVER, force, target, stiffness, _Z3, limit, scaling, index_limit)
+        return HandLaw(
+            LAW_PUSH, NEVER, force, target, stiffness, _Z3, limit, scaling, index_limit, NO_PATH
+        )
 
 
 _CSV_HEADER = ("t", "f_x", "f_y", "tau")

@@ -10,7 +10,7 @@ compiled code, so a stretch is bit for bit the ticks it replaces (``tests/test_p
 
 The kernels of the blocks do the physics: :func:`~mpcteleop.teleop.controller_tick` (3.13)-
 (3.24), :func:`~mpcteleop.master.handle_tick`, :func:`~mpcteleop.robot.drive_tick`, the
-hand :func:`~mpcteleop.sim.operators.law_force` and the guard
+hand :func:`~mpcteleop.sim.hand.law_force` and the guard
 :func:`~mpcteleop.sim.watchdog.guard_hand`; this module is their wiring.
 """
 
@@ -26,7 +26,7 @@ from ..master import Master, handle_tick
 from ..params import SystemParams
 from ..robot import Robot, drive_tick
 from ..teleop import TeleopController, controller_tick
-from .operators import LAW_GIVEN, HandLaw, law_force
+from .hand import LAW_GIVEN, LAW_INDEXING, HandLaw, law_force
 from .watchdog import Hold, guard_hand
 
 __all__ = ["PlantParams", "PlantState", "TickRows", "plant_params", "run_ticks"]
@@ -135,12 +135,16 @@ class TickRows(NamedTuple):
 
 
 @jit
-def _indexes(law: HandLaw, handle: FloatArray) -> bool:
-    """Whether a driving hand would take the clutch now: the handle at the index margin."""
-    for i in range(3):  # noqa: SIM110 - numba compiles no generator expression
+def _law_ends(law: HandLaw, handle: FloatArray) -> bool:
+    """Whether the hand changes its clutch now: a driving hand takes it with the handle at
+    the index margin, an indexing hand lets it go with the handle centred."""
+    beyond = within = 0
+    for i in range(3):
         if abs(handle[i]) >= law.index_limit[i]:
-            return True
-    return False
+            beyond += 1
+        if abs(handle[i]) <= law.index_limit[i]:
+            within += 1
+    return within == 3 if law.kind == LAW_INDEXING else beyond > 0
 
 
 @jit
@@ -169,8 +173,8 @@ def run_ticks(
     stale sensing (:attr:`PlantParams.needs_sensing`) holds the robot too. The command ``c_d``
     (3,) and the walls near the robot (M, 4) hold for every tick.
 
-    A stretch (``count`` > 1) stops early, before the tick at which a driving hand would
-    take the clutch (:func:`_indexes`), so that the loop's operator does that tick.
+    A stretch (``count`` > 1) stops early, before the tick at which the hand would take or
+    let go the clutch (:func:`_law_ends`), so that the loop's operator does that tick.
     """
     filt_new = np.empty((3, 3))
     out = np.empty(8)
@@ -179,7 +183,7 @@ def run_ticks(
     zero3 = np.zeros(3)
     g = p.gains
     for k in range(count):
-        if k > 0 and law.kind != LAW_GIVEN and _indexes(law, s.handle):
+        if k > 0 and law.kind != LAW_GIVEN and _law_ends(law, s.handle):
             return k
         n = n0 + k
         t = n * p.dt
