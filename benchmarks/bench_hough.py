@@ -17,6 +17,9 @@ same resolutions (Res_rho, Res_theta, NThr, LThr of Table 6.2).
    share, online consistency (points of sampled scans within 5 cm of the segments found
    before them), cross consistency (segments from the even scans, points of the odd scans)
    and throughput (points fed per second of extraction; ratios against split-and-merge).
+   Beside them, each consistency's ceiling: the share of the scored points that some
+   earlier (or even) scan saw within the reach of a default segment's support, which no
+   default segment map can beat.
 3. A synthetic worst case where every point is new.
 
 The targets of issue 11 are checked and printed last.
@@ -95,6 +98,11 @@ def bench_log(log: Path, max_scans: int | None) -> dict[str, Any]:
                 f"{_f(r['consistency_cross']):>6} {r['points']:>8} "
                 f"{_f(r['points_per_s'], '.0f'):>10} {_f(ratio, '.2f'):>6}"
             )
+        c = res["default"]
+        print(
+            f"{mode:6} ceiling of any default segment map (the places earlier scans saw): online "
+            f"{_f(c['ceiling_online'])}, cross {_f(c['ceiling_cross'])}"
+        )
     return out
 
 
@@ -138,13 +146,13 @@ def targets(maps: dict[str, Any], logs: dict[str, Any]) -> list[tuple[str, float
             (
                 f"{name} full consistency (online)",
                 f["consistency_online"],
-                ">= 0.9",
+                f">= 0.9 (ceiling {_f(f['ceiling_online'])})",
                 f["consistency_online"] >= 0.9,
             ),
             (
                 f"{name} sonar consistency (online)",
                 s["consistency_online"],
-                ">= 0.6",
+                f">= 0.6 (ceiling {_f(s['ceiling_online'])})",
                 s["consistency_online"] >= 0.6,
             ),
             (f"{name} full points/s", f["points_per_s"], ">= 100000", f["points_per_s"] >= 1e5),
@@ -189,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
     print("\ntargets (default extractor):")
     rows = targets(map_res, log_res)
     for name, value, goal, ok in rows:
-        print(f"  {name:34} {value:>10.3f} {goal:>10}  {'met' if ok else 'MISSED'}")
+        print(f"  {name:34} {value:>10.3f} {goal:>24}  {'met' if ok else 'MISSED'}")
     if args.json:
         args.json.write_text(
             json.dumps(

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from mpcteleop.geometry import point_segment_distance
 from mpcteleop.report.segment_quality import (
@@ -136,3 +137,66 @@ def test_carving_only_removes_length_from_what_the_loop_hands(shared_data: Path)
         return r["phantom_share"] * r["total_length_m"]
 
     assert phantom_m(carved) <= phantom_m(whole) + 1e-9
+
+
+def _laser_frames(walls: np.ndarray, poses: np.ndarray, beams: int = 181) -> np.ndarray:
+    """Noise-free laser frames (K, beams, 2) of ``walls`` from ``poses`` (K, 3), 8 m range."""
+    from mpcteleop.geometry import ray_cast
+
+    ang = np.linspace(-np.pi / 2, np.pi / 2, beams)
+    out = np.full((poses.shape[0], beams, 2), np.nan)
+    for k, (x, y, th) in enumerate(poses):
+        r, _ = ray_cast(np.tile([x, y], (beams, 1)), th + ang, walls, 8.0)
+        hit = np.isfinite(r)
+        d = np.stack([np.cos(th + ang), np.sin(th + ang)], axis=1)
+        out[k, hit] = np.array([x, y]) + r[hit, None] * d[hit]
+    return out
+
+
+def test_consistency_ceiling_counts_places_seen_before_and_bounds_the_extractor() -> None:
+    """Online, a frame's point counts only if an earlier frame has a point within the radius;
+    cross, an odd point only if an even frame has one (known answer). And on a corridor
+    driven once, whose walls come into view as the robot goes, the default extractor's
+    online and cross consistencies stay at or under the ceilings at
+    :func:`segment_bench.ceiling_radius`, which are below 1 (new places cannot be explained)
+    and above the ceiling of the echoes alone at 5 cm."""
+    from mpcteleop.mapping.segments import SegmentExtractor
+    from mpcteleop.presets import default_params
+    from mpcteleop.report.segment_bench import ceiling_radius, consistency_ceiling
+
+    f = np.full((4, 3, 2), np.nan)
+    f[0, :2] = [[0.0, 0.0], [5.0, 5.0]]
+    f[1] = [[0.1, 0.0], [9.0, 9.0], [5.25, 5.0]]  # 0.1 m from frame 0's first point; new; new
+    f[2, :1] = [[5.0, 5.3]]  # 0.3 m from frame 0's second point: new
+    f[3, :2] = [[9.0, 9.05], [0.0, 0.05]]  # both seen before
+    online, cross = consistency_ceiling(f, stride=1, odd=f[1::2].reshape(-1, 2), radius_m=0.2)
+    assert online == pytest.approx(3 / 6)  # frames 1..3 hold 6 points, 3 seen before
+    assert cross == pytest.approx(2 / 5)  # odd points near an even one: (0.1, 0), (0, 0.05)
+
+    walls = np.array([[-1, 1, 30, 1], [-1, -1, 30, -1], [10, -1, 10, -0.3], [20, 0.4, 20, 1]])
+    xs = np.linspace(0.0, 25.0, 50)
+    poses = np.stack([xs, np.zeros_like(xs), np.zeros_like(xs)], axis=1)
+    frames = _laser_frames(walls.astype(float), poses)
+    params = default_params().mapper
+    x = SegmentExtractor(params)
+    hits = total = 0
+    for k in range(frames.shape[0]):
+        if k > 0:
+            pts = frames[k][np.isfinite(frames[k]).all(axis=1)]
+            hits += round((consistency(x.segments(), pts) or 0.0) * pts.shape[0])
+            total += pts.shape[0]
+        x.add_points(frames[k], np.broadcast_to(poses[k, :2], frames[k].shape).copy())
+    odd = frames[1::2].reshape(-1, 2)
+    even = SegmentExtractor(params)
+    for k in range(0, frames.shape[0], 2):
+        even.add_points(frames[k], np.broadcast_to(poses[k, :2], frames[k].shape).copy())
+    ceil_online, ceil_cross = consistency_ceiling(
+        frames, stride=1, odd=odd, radius_m=ceiling_radius(params)
+    )
+    assert ceiling_radius(params) == pytest.approx(math.hypot(0.175, 0.1))
+    assert ceil_online is not None and ceil_cross is not None
+    assert hits / total <= ceil_online < 0.98
+    # the points alone at 5 cm are no bound: a segment also explains the space between echoes
+    points_alone, _ = consistency_ceiling(frames, stride=1, odd=odd, radius_m=0.05)
+    assert points_alone is not None and points_alone < hits / total
+    assert (consistency(even.segments(), odd) or 0.0) <= ceil_cross

@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..geometry import FloatArray, ray_cast
 from ..mapping.adapters import SegmentsModel
@@ -188,6 +189,50 @@ def _online(hits_total: list[int], segs: FloatArray, frame: FloatArray) -> None:
     if segs.shape[0] and pts.shape[0]:
         hits_total[0] += round((consistency(segs, pts) or 0.0) * pts.shape[0])
         hits_total[1] += pts.shape[0]
+
+
+def ceiling_radius(params: MapperParams, dist_tol_m: float = 0.05) -> float:
+    """How far from its nearest supporting echo a point within ``dist_tol_m`` of a default
+    segment can lie [m] (see :func:`consistency_ceiling`)."""
+    return math.hypot(params.max_gap_m / 2.0, dist_tol_m + params.fit_tol_m)
+
+
+def consistency_ceiling(
+    frames: FloatArray, *, stride: int, odd: FloatArray, radius_m: float
+) -> tuple[float | None, float | None]:
+    """Upper bounds of the two consistencies that no default segment map can beat: (online,
+    cross).
+
+    A point lies within 5 cm of a default segment only if some supporting echo of that
+    segment lies within ``radius_m`` of it: the segment ends at its supporting echoes (least
+    squares ends), bridges gaps of at most ``max_gap_m`` between them, and keeps them within
+    ``fit_tol_m`` of its line, so ``radius_m = hypot(max_gap_m / 2, 0.05 + fit_tol_m)``
+    (:func:`ceiling_radius`). Online, the bound is the share of the points of every
+    ``stride``-th frame (after the first) with a point of an earlier frame within
+    ``radius_m``; cross, the share of ``odd`` (the cross-consistency points) with a point of
+    an even frame within it. A place no earlier scan saw cannot be explained by a segment.
+    None where there is no point to score.
+    """
+    k_of = np.broadcast_to(np.arange(frames.shape[0])[:, None], frames.shape[:2])
+    ok = np.asarray(np.isfinite(frames).all(axis=2), dtype=bool)
+    pts, k_pts = frames[ok], k_of[ok]
+    online: float | None = None
+    if pts.shape[0]:
+        tree = cKDTree(pts)
+        sampled = (k_pts > 0) & (k_pts % max(1, stride) == 0)
+        q, kq = pts[sampled], k_pts[sampled]
+        hit = np.zeros(q.shape[0], bool)
+        for a in range(0, q.shape[0], 4096):  # ball lists of revisited walls are long
+            for i, nb in enumerate(tree.query_ball_point(q[a : a + 4096], radius_m)):
+                hit[a + i] = bool(np.any(k_pts[nb] < kq[a + i]))
+        online = float(hit.mean()) if hit.size else None
+    even = frames[0::2][ok[0::2]]
+    o = odd[np.isfinite(odd).all(axis=1)]
+    cross: float | None = None
+    if even.shape[0] and o.shape[0]:
+        d, _ = cKDTree(even).query(o, k=1, distance_upper_bound=2 * radius_m)
+        cross = float((d <= radius_m).mean())
+    return online, cross
 
 
 def run_method(
@@ -375,12 +420,17 @@ def score_log(
     even frames only, scored on the points of ``sampled_frames`` of the odd frames (other
     scans of the same place); plus the count, total length, near-duplicate share (None past
     ``max_pairwise`` segments: the memoryless baselines pool a copy of each wall per scan)
-    and throughput.
+    and throughput; ``ceiling_online`` and ``ceiling_cross``, the bounds of the two
+    consistencies that no default segment map can beat (:func:`consistency_ceiling`; the
+    same for every method).
     """
     out: dict[str, dict[str, Any]] = {}
     n_pts = int(np.isfinite(frames).all(axis=2).sum())
     stride = max(1, frames.shape[0] // sampled_frames)
     odd = frames[1::2][:: max(1, frames.shape[0] // (2 * sampled_frames))].reshape(-1, 2)
+    ceiling_online, ceiling_cross = consistency_ceiling(
+        frames, stride=stride, odd=odd, radius_m=ceiling_radius(params)
+    )
     for m in methods:
         segs, secs, online = run_method(m, frames, origins, params, sparse=sparse, stride=stride)
         even, _, _ = run_method(
@@ -395,6 +445,8 @@ def score_log(
             ),
             "consistency_online": online,
             "consistency_cross": consistency(even, odd),
+            "ceiling_online": ceiling_online,
+            "ceiling_cross": ceiling_cross,
             "points": n_pts,
             "seconds": secs,
             "points_per_s": n_pts / secs if secs > 0 else None,
