@@ -11,7 +11,7 @@ from mpcteleop.avoidance.registry import make_assist
 from mpcteleop.config import preset
 from mpcteleop.geometry import point_segment_distance, split_point_rows
 from mpcteleop.mapping.adapters import SegmentsModel
-from mpcteleop.params import SystemParams
+from mpcteleop.params import ConfigError, SystemParams
 from mpcteleop.sim.loop import run
 from mpcteleop.sim.operators import CarelessOperator
 from mpcteleop.sim.world import World
@@ -21,8 +21,12 @@ POSE = np.zeros(3)
 
 
 def _model(echo_points: bool, **mapper: object) -> tuple[SegmentsModel, SystemParams]:
+    """The default preset's segment model, uncarved, with the whole point memory (4.17) at
+    any range and a 0.1 m tolerance unless ``mapper`` says otherwise."""
     p = preset("default")
-    p = replace(p, mapper=replace(p.mapper, echo_points=echo_points, carve=False, **mapper))
+    plain: dict[str, object] = {"echo_sweeps": None, "echo_near_m": None, "echo_explained_m": 0.1}
+    fields = plain | {"echo_points": echo_points, "carve": False} | mapper
+    p = replace(p, mapper=replace(p.mapper, **fields))  # type: ignore[arg-type]
     return SegmentsModel(p), p
 
 
@@ -71,6 +75,33 @@ def test_the_echo_memory_forgets_after_n_sample_sweeps() -> None:
     assert model.segments().shape[0] == len(p.sonar.units)  # still in the memory (4.17)
     model.push(silent, POSE)
     assert model.segments().shape[0] == 0
+
+
+def test_echo_sweeps_keeps_the_latest_sweeps_and_echo_near_m_the_echoes_near_the_robot() -> None:
+    """echo_sweeps = 2: a sweep's echoes are handed out for two sweeps, not n_sample; with
+    echo_near_m = 0.7 only the echoes within 0.7 m of the robot's latest pose are."""
+    model, p = _model(True, echo_sweeps=2)
+    ranges = np.full(len(p.sonar.units), 0.8)
+    silent = np.full((len(p.sonar.units), 2), np.nan)
+    model.push(_sweep(p, ranges), POSE)
+    model.push(silent, POSE)
+    assert model.segments().shape[0] == len(p.sonar.units)
+    model.push(silent, POSE)
+    assert model.segments().shape[0] == 0
+    near, _ = _model(True, echo_near_m=0.7)
+    sweep = _sweep(p, np.linspace(0.2, 0.9, len(p.sonar.units)))
+    near.push(sweep, POSE)
+    d = np.hypot(sweep[:, 0], sweep[:, 1])
+    assert 0 < (d <= 0.7).sum() < d.size
+    np.testing.assert_array_equal(near.segments()[:, :2], sweep[d <= 0.7])
+    moved = np.array([1.0, 0.0, 0.0])  # the robot's latest pose, not the sweep's, decides
+    near.push(silent, moved)
+    d_moved = np.hypot(sweep[:, 0] - 1.0, sweep[:, 1])
+    np.testing.assert_array_equal(near.segments()[:, :2], sweep[d_moved <= 0.7])
+    with pytest.raises(ConfigError, match="echo_sweeps"):
+        replace(p.mapper, echo_sweeps=p.mapper.n_sample + 1)
+    with pytest.raises(ConfigError, match="echo_near_m"):
+        replace(p.mapper, echo_near_m=0.0)
 
 
 def _box_ahead(params: SystemParams) -> bool:

@@ -278,7 +278,9 @@ class MapperParams:
     that lie farther than ``echo_explained_m`` from every segment handed out join the
     segments as zero-length ones, which (5.18) treats as the points of (4.18) (E10). A wall
     needs ``n_thr`` votes before Table 5.3 stores its segment; until then it is an obstacle
-    only as echoes.
+    only as echoes. ``echo_sweeps`` keeps only the echoes of that many latest sweeps (None:
+    all ``n_sample``), ``echo_near_m`` only those within that distance of the robot at the
+    latest sweep [m] (None: all).
     """
 
     n_sample: int = 30
@@ -305,6 +307,8 @@ class MapperParams:
     carve_range_tol_m: float = 0.05
     echo_points: bool = False
     echo_explained_m: float = 0.1
+    echo_sweeps: int | None = None
+    echo_near_m: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("n_sample", "n_thr", "carve_sweeps"):
@@ -322,6 +326,15 @@ class MapperParams:
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
         _non_negative("echo_explained_m", self.echo_explained_m)
+        if self.echo_sweeps is not None and not (
+            isinstance(self.echo_sweeps, int) and 1 <= self.echo_sweeps <= self.n_sample
+        ):
+            raise ConfigError(
+                f"echo_sweeps must be an integer from 1 to n_sample = {self.n_sample}, "
+                f"got {self.echo_sweeps!r}"
+            )
+        if self.echo_near_m is not None:
+            _positive("echo_near_m", self.echo_near_m)
         if not (0.0 < self.carve_half_angle_deg < 90.0):
             raise ConfigError(
                 f"carve_half_angle_deg must be in (0, 90), got {self.carve_half_angle_deg!r}"
@@ -353,7 +366,9 @@ class MpcParams:
     ``unseen_margin_m``. ``fallback`` after a failed solve: 'brake' cancels the operator's
     predicted motion; 'plan' applies the solver's plan if it keeps every obstacle
     constraint (it only misses a speed or force bound), else the previous plan shifted if
-    that one does, else the brake.
+    that one does, else the brake. ``soft_guard``: a SOFT plan (collision slack) is braked
+    instead when its first move closes on the 'nearest' obstacle if the robot is within r of
+    it, or on 'any' obstacle the robot is within r of.
     """
 
     horizon_steps: int = 5
@@ -373,6 +388,7 @@ class MpcParams:
     unseen: Literal["free", "occupied"] = "free"
     unseen_margin_m: float = 0.05
     fallback: Literal["brake", "plan"] = "brake"
+    soft_guard: Literal["nearest", "any"] = "nearest"
 
     def __post_init__(self) -> None:
         n = self.horizon_steps
@@ -405,6 +421,7 @@ class MpcParams:
         _choice("unseen", self.unseen, ("free", "occupied"))
         _non_negative("unseen_margin_m", self.unseen_margin_m)
         _choice("fallback", self.fallback, ("brake", "plan"))
+        _choice("soft_guard", self.soft_guard, ("nearest", "any"))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

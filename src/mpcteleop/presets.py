@@ -12,10 +12,10 @@ better on maps (precision 0.92 against 0.38 on the MobileSim maps), gave ``mpc-l
 gain in closed loop (60 train cases: goal 28 against 28, one collision against none, 0.76 N
 against 0.56 N), so it serves ``mpcteleop lines`` and map building.
 
-Not a lever either: ``mapper.echo_points`` (the echoes no segment explains handed to
-``mpc-lines`` as points, E28). It closed the one held-out contact of ``mpc-lines`` but lost
-goals on train (47 of 100 against 51, no collision either way) and on the held-out sweep
-(79 of 200 against 87, and two other contacts against one), so it stays off.
+The ``near-echoes`` lever hands ``mpc-lines`` only the near and recent echoes that no
+segment explains (E28). Handing it the whole point memory (4.17) instead closed the one
+held-out contact of ``mpc-lines`` but lost goals on train (47 of 100 against 51) and on the
+held-out sweep (79 of 200 against 87, and two other contacts against one).
 """
 
 from __future__ import annotations
@@ -29,6 +29,8 @@ from .params import SystemParams
 __all__ = [
     "DEFAULT_MARGIN_M",
     "LEVERS",
+    "NEAR_ECHO_EXPLAINED_M",
+    "NEAR_ECHO_SWEEPS",
     "STEERING_TORQUE_NM",
     "Lever",
     "default_params",
@@ -70,6 +72,10 @@ def _plan_fallback(p: SystemParams) -> SystemParams:
 STEERING_TORQUE_NM = 0.5  # the torque an operator holds on the handle to steer (E26)
 
 
+def _soft_guard(p: SystemParams) -> SystemParams:
+    return replace(p, mpc=replace(p.mpc, soft_guard="any"))
+
+
 def _turn_weight(p: SystemParams) -> SystemParams:
     fx = p.mpc.force_threshold[0]
     q = p.mpc.force_weight
@@ -80,6 +86,24 @@ def _turn_weight(p: SystemParams) -> SystemParams:
 
 def _carve_free_space(p: SystemParams) -> SystemParams:
     return replace(p, mapper=replace(p.mapper, carve=True))
+
+
+NEAR_ECHO_SWEEPS = 3  # 0.6 s: one dropped echo does not make an obstacle blink out
+NEAR_ECHO_EXPLAINED_M = 0.05  # an echo on its wall lies within 5 cm of it (sensor placement)
+
+
+def _near_echoes(p: SystemParams) -> SystemParams:
+    # Reach: the robot's own collision radius plus one model step at its top speed, so an
+    # obstacle joins the problem at least one step T_s before the plan must hold it off.
+    reach = p.robot.radius_m + DEFAULT_MARGIN_M + p.robot.max_speed_m_s * p.mpc.step_s
+    mapper = replace(
+        p.mapper,
+        echo_points=True,
+        echo_sweeps=NEAR_ECHO_SWEEPS,
+        echo_near_m=reach,
+        echo_explained_m=NEAR_ECHO_EXPLAINED_M,
+    )
+    return replace(p, mapper=mapper)
 
 
 def _fast_resolve(p: SystemParams) -> SystemParams:
@@ -119,6 +143,16 @@ LEVERS: tuple[Lever, ...] = (
         _plan_fallback,
     ),
     Lever(
+        "soft-guard",
+        "E16: a SOFT plan (collision slack) is applied unless its first move closes on an "
+        "obstacle the robot is within r of; checking only the nearest one let a push the "
+        "5 N bound cannot hold spread the slack onto a wall behind the robot and back it "
+        "into that wall for 34 s (held-out clutter case 1000190, after near-echoes). Any "
+        "obstacle counts, but a move may close on one down to 2.5 cm inside r: braking "
+        "every closing move held robots inside r at L-turn corners for good",
+        _soft_guard,
+    ),
+    Lever(
         "turn-weight",
         "E20, E26: with Q = diag(1, 1, 0.1) and a_theta = 10 a corrective turn is nearly "
         "free; the MPC then stops a robot pushed at a wall by turning it side-on (it cannot "
@@ -140,6 +174,18 @@ LEVERS: tuple[Lever, ...] = (
         "inner cone of each echoing beam clears what it saw through (Moravec and Elfes, "
         "1985) from the segments the MPC is handed",
         _carve_free_space,
+    ),
+    Lever(
+        "near-echoes",
+        "E28: Table 5.3 stores a segment once a Hough cell holds n_thr = 10 echoes and ends "
+        "it at its last echo, so a box seen by a few echoes and the tip of a convex corner "
+        "are free space to mpc-lines. The echoes of the last 3 sweeps within reach of the "
+        "robot (its collision radius plus one 0.2 s step at 1 m/s: 0.5 m) that no handed "
+        "segment explains within 5 cm join the segments as points (E10). So near, an echo "
+        "placed on its beam's axis lies within about 1 cm of what reflected it; the whole "
+        "6 s memory at any range also held the echoes the 30 degree cone smears into "
+        "doorways, and cost goals",
+        _near_echoes,
     ),
 )
 

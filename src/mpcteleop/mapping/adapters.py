@@ -101,8 +101,11 @@ class SegmentsModel:
         )
         self._beams: deque[FloatArray] = deque(maxlen=m.carve_sweeps)  # rows ox, oy, ux, uy, R
         self._handed: FloatArray | None = None  # what segments() hands out, per sweep
-        self._echoes = PointMemory(m, n_beams=len(self._units)) if m.echo_points else None
+        kept = m.n_sample if m.echo_sweeps is None else m.echo_sweeps
+        self._echoes = PointMemory(kept, n_beams=len(self._units)) if m.echo_points else None
         self._explained_m = m.echo_explained_m
+        self._near_m = m.echo_near_m
+        self._robot_xy: FloatArray | None = None  # at the latest sweep with a pose
 
     def warmup(self) -> None:
         """Compile (or load) the kernels of the chosen extractor."""
@@ -115,6 +118,8 @@ class SegmentsModel:
         if self._echoes is not None and pts.shape[0] == self._units.shape[0]:
             self._echoes.push(pts)  # a sweep without echoes ages the memory too (4.17)
             self._handed = None
+            if pose is not None:
+                self._robot_xy = np.asarray(pose, dtype=float)[:2].copy()
         if not finite.any():
             return  # nothing new for the extractor or the carving
         self._handed = None
@@ -146,10 +151,18 @@ class SegmentsModel:
                     segs, beams[:, :2], beams[:, 2:4], beams[:, 4], *self._carve_args
                 )
             if self._echoes is not None:
-                segs = np.vstack([segs, _unexplained(self._echoes.points(), segs,
-                                                     self._explained_m)])  # fmt: skip
+                segs = np.vstack([segs, _unexplained(self._near(), segs, self._explained_m)])
             self._handed = segs
         return self._handed.copy()
+
+    def _near(self) -> FloatArray:
+        """The remembered echoes (P, 2) within ``echo_near_m`` of the robot (all without
+        that limit or before the first pose)."""
+        pts = self._echoes.points() if self._echoes is not None else np.zeros((0, 2))
+        if self._near_m is None or self._robot_xy is None:
+            return pts
+        d = pts - self._robot_xy
+        return pts[d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= self._near_m * self._near_m]
 
     def stored(self) -> FloatArray:
         """(S, 4) segments [m] of the extractor (the confident ones under 'default')."""

@@ -9,9 +9,11 @@ E14, and the better of the two starts by the merit is used), and applies only th
 - OK: every constraint met; INACTIVE: the same with no obstacle in reach;
 - SOFT: the problem is infeasible (e.g. the robot already within r) and the plan uses
   collision slack: its first move is applied (it is the least-violating plan), unless it
-  heads toward the obstacle the robot is already within r of: the l1 penalty can prefer
-  cutting through a thin wall to get clear fast (the speed limit rules this out when the
-  robot starts clear, as a step is shorter than 2r), and then the brake below is applied;
+  brings the robot nearer to any obstacle it is already within r of: the l1 penalty can
+  prefer cutting through a thin wall to get clear fast (the speed limit rules this out when
+  the robot starts clear, as a step is shorter than 2r), and a push the force bound cannot
+  hold spreads the slack over every row, including a wall behind or beside the robot; then
+  the brake below is applied;
 - FAILED: the solver broke a speed/force constraint or gave a non-finite plan: the fallback
   *brake* is applied, ``c_d = -(w_x/w_c) P(theta) a f_m_hat``, the command that cancels the
   operator's contribution to the predicted velocity (bounded: f_m_hat is clipped, E15);
@@ -49,6 +51,7 @@ from .problem import (
     commands,
     first_command,
     nearest_point,
+    obstacle_distances,
     shift_plan,
     start_plans,
     violations,
@@ -56,6 +59,34 @@ from .problem import (
 from .reference import solve_slsqp
 from .sqp import SolveResult, SqpSettings, solve_sqp
 from .unseen import field_of_view_half_rad, place, unseen_template
+
+APPROACH_TOL_M = 1e-3  # a SOFT move may slide along an obstacle within r, not close on it
+# ... and may close on it while it stays this far inside r: half the default preset's 5 cm
+# margin, so that a robot inside r can still work its way out instead of being held there.
+SOFT_BAND_M = 0.025
+
+
+def closes_on(problem: MpcProblem, states: FloatArray, guard: str) -> bool:
+    """Whether the first move of the predicted ``states`` (k + 1, 3) closes on an obstacle
+    the robot is already within r of (``mpc.soft_guard``).
+
+    'nearest': the move heads toward (a positive dot product with) the nearest obstacle
+    point, if that one is within r. 'any': the move brings the robot nearer, by more than
+    :data:`APPROACH_TOL_M`, to any obstacle within r, and ends deeper than
+    :data:`SOFT_BAND_M` inside r.
+    """
+    if problem.obstacles.shape[0] == 0 or states.shape[0] < 2:
+        return False
+    p0, p1 = problem.x0[:2], states[1, :2]
+    if guard == "nearest":
+        near = nearest_point(problem)
+        if near is None or float(np.hypot(*(near - p0))) >= problem.params.radius_m:
+            return False
+        return float((p1 - p0) @ (near - p0)) > 0.0
+    d0, d1 = obstacle_distances(problem, p0), obstacle_distances(problem, p1)
+    r = problem.params.radius_m
+    return bool(np.any((d0 < r) & (d1 < d0 - APPROACH_TOL_M) & (d1 < r - SOFT_BAND_M)))
+
 
 __all__ = ["SOLVERS", "MpcAssistance"]
 
@@ -181,7 +212,7 @@ class MpcAssistance:
         late = self.deadline_s is not None and time.perf_counter() - t0 > self.deadline_s
         if late:
             status = Status.LATE
-        braked = status == Status.SOFT and self._cuts_through(problem, states)
+        braked = status == Status.SOFT and closes_on(problem, states, self.mpc.soft_guard)
         if braked:  # a fallback: the rejected plan must not warm-start the next solve
             z, states = starts[1], self._states(problem, starts[1])
         if status in (Status.FAILED, Status.LATE):
@@ -241,16 +272,6 @@ class MpcAssistance:
             active_constraints=int(problem.obstacles.shape[0] * problem.k),
             predicted=np.ascontiguousarray(states[1:, :3]),
         )
-
-    @staticmethod
-    def _cuts_through(problem: MpcProblem, states: FloatArray) -> bool:
-        """Whether the first move heads toward the obstacle the robot is within r of."""
-        near = nearest_point(problem)
-        if near is None or states.shape[0] < 2:
-            return False
-        p0 = problem.x0[:2]
-        inside = float(np.hypot(*(near - p0))) < problem.params.radius_m
-        return inside and float((states[1, :2] - p0) @ (near - p0)) > 0.0
 
     def warmup(self) -> None:
         """Compile (or load) the kernels on a tiny problem with one wall ahead; the plan and

@@ -25,7 +25,7 @@ from typing import Literal
 
 import numpy as np
 
-from ...geometry import FloatArray, robot_to_world, segment_projection
+from ...geometry import FloatArray, point_segment_distance, robot_to_world, segment_projection
 from ...params import MpcParams
 from ..base import Observation
 from ._collision import _collision, _cull_kernel
@@ -71,6 +71,7 @@ __all__ = [
     "nearest_point",
     "new_workspace",
     "objective",
+    "obstacle_distances",
     "reach_radius",
     "shift_plan",
     "start_plans",
@@ -360,6 +361,18 @@ def nearest_point(problem: MpcProblem) -> FloatArray | None:
         return np.array(o, dtype=float)
     r, _, _ = segment_projection(p, o[:2], o[2:])
     return np.asarray(o[2:] + r * (o[:2] - o[2:]), dtype=float)
+
+
+def obstacle_distances(problem: MpcProblem, position: FloatArray) -> FloatArray:
+    """Exact distance (E17) from ``position`` (2,) to every obstacle of the problem (n,) [m]:
+    its points (4.18) or segments (5.13)-(5.16)."""
+    q = np.asarray(position, dtype=float).reshape(1, 2)
+    obst = problem.obstacles
+    if obst.shape[0] == 0:
+        return np.zeros(0)
+    if problem.kind == "points":
+        return np.asarray(np.hypot(obst[:, 0] - q[0, 0], obst[:, 1] - q[0, 1]), dtype=float)
+    return np.asarray(point_segment_distance(q, obst)[0], dtype=float)
 
 
 def first_command(problem: MpcProblem, z: FloatArray) -> FloatArray:

@@ -1,0 +1,73 @@
+"""A SOFT plan (collision slack, E16) is applied only if its first move closes on no
+obstacle the robot is already within r of; otherwise the assistance brakes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mpcteleop.avoidance.base import Observation
+from mpcteleop.avoidance.mpc import problem as mp
+from mpcteleop.avoidance.mpc.assistance import closes_on
+from mpcteleop.avoidance.mpc.model import build_model
+from mpcteleop.presets import default_params
+
+PARAMS = default_params()
+MODEL = build_model(PARAMS.teleop, PARAMS.mpc.step_s)
+
+
+def _problem(points: np.ndarray) -> mp.MpcProblem:
+    t = np.linspace(-0.2, 0.0, 21)
+    obs = Observation(
+        t_s=0.0,
+        x_s=np.zeros(3),
+        xd_s=np.zeros(3),
+        force_t_s=t,
+        force=np.tile([-3.0, 0.0, 0.0], (t.size, 1)),
+        points=points,
+    )
+    return mp.build_problem(obs, MODEL, PARAMS.mpc, "points")
+
+
+def _moves_to(x: float, y: float) -> np.ndarray:
+    return np.array([[0.0, 0.0, 0.0], [x, y, 0.0]])
+
+
+def test_a_move_closing_on_any_obstacle_within_r_is_refused_not_only_the_nearest() -> None:
+    """Within r (0.30 m) of a point 0.20 m ahead and of one 0.27 m behind: under 'any' (the
+    default), backing away from the nearest closes on the one behind (refused); sliding
+    sideways or holding still closes on neither (kept); an obstacle beyond r may be
+    approached, and one within r closed on down to SOFT_BAND_M inside r. The thesis
+    preset's 'nearest' looks at the one ahead only."""
+    r = PARAMS.mpc.radius_m
+    assert PARAMS.mpc.soft_guard == "any"
+    pr = _problem(np.array([[0.20, 0.0], [-0.27, 0.0], [0.0, 1.0]]))
+    d0 = mp.obstacle_distances(pr, np.zeros(2))
+    assert pr.obstacles.shape[0] >= 2 and np.sort(d0)[1] < r  # both near points are in
+    assert closes_on(pr, _moves_to(-0.05, 0.0), "any")  # off the nearest, onto the one behind
+    assert not closes_on(pr, _moves_to(-0.05, 0.0), "nearest")
+    # Closing on it while staying within SOFT_BAND_M of r is kept: a robot inside r can
+    # work its way out instead of being held there.
+    edge = _problem(np.array([[0.20, 0.0], [-0.295, 0.0]]))
+    assert not closes_on(edge, _moves_to(-0.01, 0.0), "any")  # 0.285 m: inside the band
+    assert closes_on(edge, _moves_to(-0.03, 0.0), "any")  # 0.265 m: deeper
+    for guard in ("any", "nearest"):
+        assert closes_on(pr, _moves_to(0.05, 0.0), guard)  # onto the nearest
+        assert not closes_on(pr, _moves_to(0.0, 0.05), guard)  # sideways: both recede
+        assert not closes_on(pr, _moves_to(0.0, 0.0), guard)
+        far = _problem(np.array([[0.6, 0.0]]))
+        assert not closes_on(far, _moves_to(0.05, 0.0), guard)  # beyond r: constraints rule
+
+
+def test_obstacle_distances_are_the_exact_distances_for_points_and_segments() -> None:
+    pts = _problem(np.array([[0.3, 0.4], [0.0, -0.5]]))
+    got = np.sort(mp.obstacle_distances(pts, np.zeros(2)))
+    np.testing.assert_allclose(got[:2], [0.5, 0.5])
+    t = np.linspace(-0.2, 0.0, 21)
+    obs = Observation(
+        t_s=0.0, x_s=np.zeros(3), xd_s=np.zeros(3), force_t_s=t,
+        force=np.zeros((t.size, 3)), segments=np.array([[0.4, -1.0, 0.4, 1.0]]),
+    )  # fmt: skip
+    seg = mp.build_problem(obs, MODEL, PARAMS.mpc, "segments")
+    np.testing.assert_allclose(
+        mp.obstacle_distances(seg, np.array([0.1, 5.0]))[0], np.hypot(0.3, 4.0)
+    )
