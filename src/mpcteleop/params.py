@@ -273,7 +273,8 @@ class MapperParams:
     ``carve_half_angle_deg``) of a beam of the last ``carve_sweeps`` sweeps saw through,
     nearer than its echo minus ``carve_range_tol_m`` (:mod:`mpcteleop.mapping.carve`).
 
-    Unexplained echoes (either extractor; off in both presets, see E28 in the README): with
+    Unexplained echoes (either extractor; off under ``thesis``, near and recent ones under
+    ``default``, see E28 in the README): with
     ``echo_points`` the echoes of the last ``n_sample`` sweeps (the point memory (4.17))
     that lie farther than ``echo_explained_m`` from every segment handed out join the
     segments as zero-length ones, which (5.18) treats as the points of (4.18) (E10). A wall

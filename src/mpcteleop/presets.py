@@ -144,7 +144,7 @@ LEVERS: tuple[Lever, ...] = (
     ),
     Lever(
         "soft-guard",
-        "E16: a SOFT plan (collision slack) is applied unless its first move closes on an "
+        "E16, E29: a SOFT plan (collision slack) is applied unless its first move closes on an "
         "obstacle the robot is within r of; checking only the nearest one let a push the "
         "5 N bound cannot hold spread the slack onto a wall behind the robot and back it "
         "into that wall for 34 s (held-out clutter case 1000190, after near-echoes). Any "
