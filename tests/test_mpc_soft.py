@@ -3,6 +3,8 @@ obstacle the robot is already within r of; otherwise the assistance brakes."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from mpcteleop.avoidance.base import Observation
@@ -15,7 +17,7 @@ PARAMS = default_params()
 MODEL = build_model(PARAMS.teleop, PARAMS.mpc.step_s)
 
 
-def _problem(points: np.ndarray) -> mp.MpcProblem:
+def _problem(points: np.ndarray, guard: str = "any") -> mp.MpcProblem:
     t = np.linspace(-0.2, 0.0, 21)
     obs = Observation(
         t_s=0.0,
@@ -25,7 +27,8 @@ def _problem(points: np.ndarray) -> mp.MpcProblem:
         force=np.tile([-3.0, 0.0, 0.0], (t.size, 1)),
         points=points,
     )
-    return mp.build_problem(obs, MODEL, PARAMS.mpc, "points")
+    mpc = replace(PARAMS.mpc, soft_guard=guard)  # type: ignore[arg-type]
+    return mp.build_problem(obs, MODEL, mpc, "points")
 
 
 def _moves_to(x: float, y: float) -> np.ndarray:
@@ -36,26 +39,28 @@ def test_a_move_closing_on_any_obstacle_within_r_is_refused_not_only_the_nearest
     """Within r (0.30 m) of a point 0.20 m ahead and of one 0.27 m behind: under 'any' (the
     default), backing away from the nearest closes on the one behind (refused); sliding
     sideways or holding still closes on neither (kept); an obstacle beyond r may be
-    approached, and one within r closed on down to SOFT_BAND_M inside r. The thesis
+    approached, and one within r closed on down to soft_band_m inside r. The thesis
     preset's 'nearest' looks at the one ahead only."""
     r = PARAMS.mpc.radius_m
-    assert PARAMS.mpc.soft_guard == "any"
-    pr = _problem(np.array([[0.20, 0.0], [-0.27, 0.0], [0.0, 1.0]]))
+    assert PARAMS.mpc.soft_guard == "any" and PARAMS.mpc.soft_band_m == 0.025
+    near = np.array([[0.20, 0.0], [-0.27, 0.0], [0.0, 1.0]])
+    pr = _problem(near)
     d0 = mp.obstacle_distances(pr, np.zeros(2))
     assert pr.obstacles.shape[0] >= 2 and np.sort(d0)[1] < r  # both near points are in
-    assert closes_on(pr, _moves_to(-0.05, 0.0), "any")  # off the nearest, onto the one behind
-    assert not closes_on(pr, _moves_to(-0.05, 0.0), "nearest")
-    # Closing on it while staying within SOFT_BAND_M of r is kept: a robot inside r can
+    assert closes_on(pr, _moves_to(-0.05, 0.0))  # off the nearest, onto the one behind
+    assert not closes_on(_problem(near, "nearest"), _moves_to(-0.05, 0.0))
+    # Closing on it while staying within soft_band_m of r is kept: a robot inside r can
     # work its way out instead of being held there.
     edge = _problem(np.array([[0.20, 0.0], [-0.295, 0.0]]))
-    assert not closes_on(edge, _moves_to(-0.01, 0.0), "any")  # 0.285 m: inside the band
-    assert closes_on(edge, _moves_to(-0.03, 0.0), "any")  # 0.265 m: deeper
+    assert not closes_on(edge, _moves_to(-0.01, 0.0))  # 0.285 m: inside the band
+    assert closes_on(edge, _moves_to(-0.03, 0.0))  # 0.265 m: deeper
     for guard in ("any", "nearest"):
-        assert closes_on(pr, _moves_to(0.05, 0.0), guard)  # onto the nearest
-        assert not closes_on(pr, _moves_to(0.0, 0.05), guard)  # sideways: both recede
-        assert not closes_on(pr, _moves_to(0.0, 0.0), guard)
-        far = _problem(np.array([[0.6, 0.0]]))
-        assert not closes_on(far, _moves_to(0.05, 0.0), guard)  # beyond r: constraints rule
+        pg = _problem(near, guard)
+        assert closes_on(pg, _moves_to(0.05, 0.0))  # onto the nearest
+        assert not closes_on(pg, _moves_to(0.0, 0.05))  # sideways: both recede
+        assert not closes_on(pg, _moves_to(0.0, 0.0))
+        far = _problem(np.array([[0.6, 0.0]]), guard)
+        assert not closes_on(far, _moves_to(0.05, 0.0))  # beyond r: constraints rule
 
 
 def test_obstacle_distances_are_the_exact_distances_for_points_and_segments() -> None:

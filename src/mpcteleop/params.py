@@ -368,8 +368,10 @@ class MpcParams:
     predicted motion; 'plan' applies the solver's plan if it keeps every obstacle
     constraint (it only misses a speed or force bound), else the previous plan shifted if
     that one does, else the brake. ``soft_guard``: a SOFT plan (collision slack) is braked
-    instead when its first move closes on the 'nearest' obstacle if the robot is within r of
-    it, or on 'any' obstacle the robot is within r of.
+    instead when its first move heads toward the 'nearest' obstacle if the robot is within r
+    of it, or closes on 'any' obstacle the robot is within r of and ends deeper than
+    ``soft_band_m`` inside r [m] (the band lets a robot inside r work its way out; unused
+    under 'nearest').
     """
 
     horizon_steps: int = 5
@@ -390,6 +392,7 @@ class MpcParams:
     unseen_margin_m: float = 0.05
     fallback: Literal["brake", "plan"] = "brake"
     soft_guard: Literal["nearest", "any"] = "nearest"
+    soft_band_m: float = 0.025
 
     def __post_init__(self) -> None:
         n = self.horizon_steps
@@ -423,6 +426,7 @@ class MpcParams:
         _non_negative("unseen_margin_m", self.unseen_margin_m)
         _choice("fallback", self.fallback, ("brake", "plan"))
         _choice("soft_guard", self.soft_guard, ("nearest", "any"))
+        _non_negative("soft_band_m", self.soft_band_m)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

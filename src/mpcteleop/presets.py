@@ -148,8 +148,9 @@ LEVERS: tuple[Lever, ...] = (
         "obstacle the robot is within r of; checking only the nearest one let a push the "
         "5 N bound cannot hold spread the slack onto a wall behind the robot and back it "
         "into that wall for 34 s (held-out clutter case 1000190, after near-echoes). Any "
-        "obstacle counts, but a move may close on one down to 2.5 cm inside r: braking "
-        "every closing move held robots inside r at L-turn corners for good",
+        "obstacle counts, but a move may close on one down to mpc.soft_band_m = 2.5 cm "
+        "(half the 5 cm margin) inside r: braking every closing move held robots inside r "
+        "at L-turn corners for good",
         _soft_guard,
     ),
     Lever(

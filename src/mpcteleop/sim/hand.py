@@ -5,6 +5,9 @@ A :class:`HandLaw` says how the hand force follows from the handle and the robot
 ticks to come (:func:`law_force`). The path operator's law (``LAW_PATH``) carries its
 memory (:class:`PathMemory`: the delay line of what it sees, its progress, its aim), which
 the compiled tick updates in place: its re-plans (100 Hz) then run inside a stretch too.
+
+The thesis has no operator model, so these kernels cite no equation of it: the laws are the
+project's (see :mod:`.operators`), in SI units (forces [N], torques [N m], poses [m, rad]).
 """
 
 from __future__ import annotations

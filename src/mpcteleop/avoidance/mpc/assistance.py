@@ -60,37 +60,34 @@ from .reference import solve_slsqp
 from .sqp import SolveResult, SqpSettings, solve_sqp
 from .unseen import field_of_view_half_rad, place, unseen_template
 
+__all__ = ["APPROACH_TOL_M", "SOLVERS", "MpcAssistance", "closes_on"]
+
+SOLVERS = ("sqp", "slsqp", "ipopt")  # production, and the two references
+
 APPROACH_TOL_M = 1e-3  # a SOFT move may slide along an obstacle within r, not close on it
-# ... and may close on it while it stays this far inside r: half the default preset's 5 cm
-# margin, so that a robot inside r can still work its way out instead of being held there.
-SOFT_BAND_M = 0.025
 
 
-def closes_on(problem: MpcProblem, states: FloatArray, guard: str) -> bool:
+def closes_on(problem: MpcProblem, states: FloatArray) -> bool:
     """Whether the first move of the predicted ``states`` (k + 1, 3) closes on an obstacle
-    the robot is already within r of (``mpc.soft_guard``).
+    the robot is already within r of, by the problem's ``mpc.soft_guard``.
 
     'nearest': the move heads toward (a positive dot product with) the nearest obstacle
     point, if that one is within r. 'any': the move brings the robot nearer, by more than
     :data:`APPROACH_TOL_M`, to any obstacle within r, and ends deeper than
-    :data:`SOFT_BAND_M` inside r.
+    ``mpc.soft_band_m`` inside r.
     """
     if problem.obstacles.shape[0] == 0 or states.shape[0] < 2:
         return False
     p0, p1 = problem.x0[:2], states[1, :2]
-    if guard == "nearest":
+    r = problem.params.radius_m
+    if problem.params.soft_guard == "nearest":
         near = nearest_point(problem)
-        if near is None or float(np.hypot(*(near - p0))) >= problem.params.radius_m:
+        if near is None or float(np.hypot(*(near - p0))) >= r:
             return False
         return float((p1 - p0) @ (near - p0)) > 0.0
     d0, d1 = obstacle_distances(problem, p0), obstacle_distances(problem, p1)
-    r = problem.params.radius_m
-    return bool(np.any((d0 < r) & (d1 < d0 - APPROACH_TOL_M) & (d1 < r - SOFT_BAND_M)))
-
-
-__all__ = ["SOLVERS", "MpcAssistance"]
-
-SOLVERS = ("sqp", "slsqp", "ipopt")  # production, and the two references
+    deep = d1 < r - problem.params.soft_band_m
+    return bool(np.any((d0 < r) & (d1 < d0 - APPROACH_TOL_M) & deep))
 
 
 class MpcAssistance:
@@ -212,7 +209,7 @@ class MpcAssistance:
         late = self.deadline_s is not None and time.perf_counter() - t0 > self.deadline_s
         if late:
             status = Status.LATE
-        braked = status == Status.SOFT and closes_on(problem, states, self.mpc.soft_guard)
+        braked = status == Status.SOFT and closes_on(problem, states)
         if braked:  # a fallback: the rejected plan must not warm-start the next solve
             z, states = starts[1], self._states(problem, starts[1])
         if status in (Status.FAILED, Status.LATE):
