@@ -11,8 +11,13 @@ import pytest
 from mpcteleop.avoidance.base import Observation
 from mpcteleop.avoidance.mpc.assistance import MpcAssistance
 from mpcteleop.avoidance.mpc.unseen import field_of_view_half_rad, unseen_obstacles
+from mpcteleop.avoidance.registry import make_assist
 from mpcteleop.config import preset
 from mpcteleop.geometry import point_segment_distance
+from mpcteleop.params import SystemParams
+from mpcteleop.sim.loop import run
+from mpcteleop.sim.operators import CarelessOperator
+from mpcteleop.sim.world import World
 from mpcteleop.sonar import transducer_poses
 
 
@@ -94,3 +99,23 @@ def test_occupied_policy_keeps_the_plan_out_of_the_blind_rear(kind: str) -> None
     assert back_blocked <= base.mpc.unseen_margin_m + 2e-3
     # The correction pushes forward: the operator feels the blind rear as a wall.
     assert cmd.c_d[0] > 0.0
+
+
+def _reversed_m(params: SystemParams) -> float:
+    """How far a careless operator pulling back 4 N for 6 s reverses the robot under
+    mpc-points, with a wall 2 m behind it that no sonar sees."""
+    world = World(name="pulled-back", walls=np.array([[-2.0, -2.0, -2.0, 2.0]]), start=np.zeros(3))
+    op = CarelessOperator(replace(params.operator, push=(-4.0, 0.0, 0.0)), 0.0)
+    trace = run(world, params, make_assist("mpc-points", params), op, 6.0, 5)
+    return float(-trace["x_s"][:, 0].min())
+
+
+def test_the_held_arc_bounds_the_whole_way_back_at_the_fast_solve_rate() -> None:
+    """E30: re-solved every 20 ms, an arc centred on each solve's pose lets the robot creep
+    back a margin per solve; held where the robot backed away from, it allows one margin."""
+    p = preset("default")
+    assert p.sim.solve_period_ticks * p.sim.tick_s < p.mpc.step_s  # the fast rate is on
+    held = _reversed_m(p)
+    moving = _reversed_m(replace(p, mpc=replace(p.mpc, unseen_anchor="solve")))
+    assert held <= p.mpc.unseen_margin_m + 0.01
+    assert moving > 4.0 * p.mpc.unseen_margin_m

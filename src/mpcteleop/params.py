@@ -364,14 +364,17 @@ class MpcParams:
     ``unseen`` 'free' treats space no sonar looks at as empty; 'occupied' places virtual
     obstacles on an arc ``radius_m + unseen_margin_m`` about the robot over the sector behind
     the sonar ring's field of view (no data, no go), so a plan may back into it by at most
-    ``unseen_margin_m``. ``fallback`` after a failed solve: 'brake' cancels the operator's
-    predicted motion; 'plan' applies the solver's plan if it keeps every obstacle
-    constraint (it only misses a speed or force bound), else the previous plan shifted if
-    that one does, else the brake. ``soft_guard``: a SOFT plan (collision slack) is braked
-    instead when its first move heads toward the 'nearest' obstacle if the robot is within r
-    of it, or closes on 'any' obstacle the robot is within r of and ends deeper than
-    ``soft_band_m`` inside r [m] (the band lets a robot inside r work its way out; unused
-    under 'nearest').
+    ``unseen_margin_m``. ``unseen_anchor`` 'held' (E30) keeps the arc's centre where the
+    robot was while the robot is behind it, so the margin bounds the whole way backward, at
+    any solve rate; 'solve' centres it on each solve's pose, which lets a robot re-solved
+    every 20 ms creep back a margin per solve. ``fallback`` after a failed solve: 'brake'
+    cancels the operator's predicted motion; 'plan' applies the solver's plan if it
+    keeps every obstacle constraint (it only misses a speed or force bound), else the
+    previous plan shifted if that one does, else the brake. ``soft_guard``: a SOFT plan
+    (collision slack) is braked instead when its first move heads toward the 'nearest'
+    obstacle if the robot is within r of it, or closes on 'any' obstacle the robot is
+    within r of and ends deeper than ``soft_band_m`` inside r [m] (the band lets a robot
+    inside r work its way out; unused under 'nearest').
     """
 
     horizon_steps: int = 5
@@ -390,6 +393,7 @@ class MpcParams:
     latency_s: float = 0.0
     unseen: Literal["free", "occupied"] = "free"
     unseen_margin_m: float = 0.05
+    unseen_anchor: Literal["held", "solve"] = "held"
     fallback: Literal["brake", "plan"] = "brake"
     soft_guard: Literal["nearest", "any"] = "nearest"
     soft_band_m: float = 0.025
@@ -424,6 +428,7 @@ class MpcParams:
         _choice("distance", self.distance, ("exact", "thesis"))
         _choice("unseen", self.unseen, ("free", "occupied"))
         _non_negative("unseen_margin_m", self.unseen_margin_m)
+        _choice("unseen_anchor", self.unseen_anchor, ("held", "solve"))
         _choice("fallback", self.fallback, ("brake", "plan"))
         _choice("soft_guard", self.soft_guard, ("nearest", "any"))
         _non_negative("soft_band_m", self.soft_band_m)

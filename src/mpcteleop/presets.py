@@ -126,8 +126,10 @@ LEVERS: tuple[Lever, ...] = (
     ),
     Lever(
         "unseen-occupied",
-        "E21: the sector behind the sonar ring is never sensed; treating it as occupied "
-        "(no data, no go) keeps position teleoperation from reversing the robot into it",
+        "E21, E30: the sector behind the sonar ring is never sensed; treating it as "
+        "occupied (no data, no go), with the arc held where the robot backed away from "
+        "(mpc.unseen_anchor, 'held' by default), keeps position teleoperation from "
+        "reversing the robot into it at any solve rate",
         _unseen_occupied,
     ),
     Lever(

@@ -147,6 +147,7 @@ class MpcAssistance:
         self.counts: dict[str, int] = {name: 0 for name in STATUS_NAMES.values()}
         self._plan: FloatArray | None = None
         self._plan_t = 0.0  # the solve instant of _plan [s]
+        self._rear: FloatArray | None = None  # centre of the unseen arc (E30), world [m]
         if warmup:
             self.warmup()
 
@@ -156,8 +157,9 @@ class MpcAssistance:
         return self._plan
 
     def reset(self) -> None:
-        """Forget the previous plan and the counts."""
+        """Forget the previous plan, the unseen arc's centre and the counts."""
         self._plan = None
+        self._rear = None
         self.counts = {name: 0 for name in STATUS_NAMES.values()}
 
     def starts(self, problem: MpcProblem, t_s: float | None = None) -> FloatArray:
@@ -190,11 +192,28 @@ class MpcAssistance:
         if self._ipopt is not None:
             self._ipopt.prepare(build_problem(self.observe(obs), self.model, self.mpc, self._kind))
 
+    def rear_centre(self, pose: FloatArray) -> FloatArray:
+        """Centre (2,) [m] of the unseen arc for a solve at ``pose`` (E21, E30).
+
+        Under ``unseen_anchor = 'held'`` the centre stays where it was while the robot is
+        behind it (it has backed away along its heading), and moves to the robot once the
+        robot is level with it or ahead: the arc then bounds the whole way backward by the
+        margin, however often the plan is solved, and turning in place moves it along.
+        """
+        here = np.asarray(pose[:2], dtype=float)
+        if self.mpc.unseen_anchor == "solve" or self._rear is None:
+            return here
+        heading = (math.cos(float(pose[2])), math.sin(float(pose[2])))
+        behind = float((here[0] - self._rear[0]) * heading[0]
+                       + (here[1] - self._rear[1]) * heading[1]) < 0.0  # fmt: skip
+        return self._rear if behind else here
+
     def observe(self, obs: Observation) -> Observation:
-        """The observation with the unseen sector's virtual obstacles added (E21)."""
+        """The observation with the unseen sector's virtual obstacles added (E21, E30)."""
         if self.mpc.unseen != "occupied":
             return obs
-        virtual = place(self._unseen, obs.x_s)
+        centre = self.rear_centre(obs.x_s)
+        virtual = place(self._unseen, np.array([centre[0], centre[1], float(obs.x_s[2])]))
         if self._kind == "points":
             return replace(obs, points=np.vstack([np.reshape(obs.points, (-1, 2)), virtual]))
         return replace(obs, segments=np.vstack([np.reshape(obs.segments, (-1, 4)), virtual]))
@@ -203,6 +222,7 @@ class MpcAssistance:
         """Solve at the observation and return the first move (4.25); see the module notes."""
         t0 = time.perf_counter()
         problem = build_problem(self.observe(obs), self.model, self.mpc, self._kind)
+        self._rear = self.rear_centre(obs.x_s)
         starts = self.starts(problem, obs.t_s)
         result = self.solve(problem, starts)
         status, z, states = result.status, result.z, result.states
@@ -227,6 +247,7 @@ class MpcAssistance:
         the fallback of ``mpc.fallback`` without the solver's own plan."""
         t0 = time.perf_counter()
         problem = build_problem(self.observe(obs), self.model, self.mpc, self._kind)
+        self._rear = self.rear_centre(obs.x_s)
         starts = self.starts(problem, obs.t_s)
         z = self._fallback_plan(problem, starts, None)
         self._plan = None
@@ -283,6 +304,6 @@ class MpcAssistance:
             points=np.array([[0.5, 0.0], [0.5, 0.1]]),
             segments=np.array([[0.5, -1.0, 0.5, 1.0]]),
         )
-        plan, counts = self._plan, dict(self.counts)
+        plan, counts, rear = self._plan, dict(self.counts), self._rear
         self.step(obs)
-        self._plan, self.counts = plan, counts
+        self._plan, self.counts, self._rear = plan, counts, rear

@@ -7,7 +7,10 @@ was turned away from the path drives it backward into it. The ``occupied`` polic
 robot's centre at the solve instant, fixed in the world for the horizon, at a distance
 ``radius + margin`` from the centre. A plan can then turn in place (the footprint is a
 circle about the rotation centre) and move anywhere the sonars look, but back into unseen
-space by at most ``margin``.
+space by at most ``margin``. E30: the assistance keeps the arc's centre where the robot
+backed away from until the robot is level with it again
+(:meth:`~.assistance.MpcAssistance.rear_centre`); an arc centred on each solve's pose
+would allow a margin per solve, no bound at all at a 50 Hz re-solve.
 
 The arc is given as points (for the point constraint (4.18)) or as chords (for the segment
 constraint (5.18)); chords are pushed out so that their nearest points, their midpoints,
