@@ -10,6 +10,7 @@ The field order is part of the compiled code: this module is in the cache key.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -171,6 +172,7 @@ class SqpConfig(NamedTuple):
     merit_tol_hard: float
 
 
+@functools.lru_cache(maxsize=64)  # a solve every T_s, a handful of settings per process
 def sqp_config(st: SolverParams, n_select: int) -> SqpConfig:
     """The settings ``st`` as :class:`SqpConfig`, with ``n_select`` rows per step."""
     return SqpConfig(

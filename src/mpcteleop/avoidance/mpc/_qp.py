@@ -286,8 +286,9 @@ def _qp_hessian(
     for p in range(n):  # fast path: He - floor I positive definite, keep He as it is
         for c in range(n):
             T[p, c] = He[p, c] - (floor if p == c else 0.0)
-    if _chol(T, n, V) or n_act == 0:
-        src = He if _chol(T, n, V) else Hc
+    definite = _chol(T, n, V)
+    if definite or n_act == 0:
+        src = He if definite else Hc
         for p in range(n):
             for c in range(n):
                 H[p, c] = src[p, c]

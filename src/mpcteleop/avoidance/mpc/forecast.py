@@ -37,7 +37,8 @@ def _forecast_kernel(
 ) -> None:  # fmt: skip
     """Least-squares line per axis through the recent finite samples, at t + i T_s (4.7).
 
-    out (k, 3) receives the forecast, not clipped; bound (3,) ``max(threshold, max |f|)``.
+    out (k, 3) receives the forecast clipped to ``[-bound, bound]``; bound (3,)
+    ``max(threshold, max |f|)`` (E15).
     """
     k = out.shape[0]
     last = -np.inf
@@ -69,16 +70,16 @@ def _forecast_kernel(
     for i in range(k):
         for a in range(3):
             out[i, a] = 0.0 if n == 0 else fl[a]
-    if n < 2 or hold:
-        return
-    tm = st / n
+    tm = st / max(n, 1)
     spread = stt - n * tm * tm
-    if spread <= 1e-12:
-        return
-    for a in range(3):
-        slope = (sft[a] - tm * sf[a]) / spread  # [N/s]
-        for i in range(k):
-            out[i, a] = sf[a] / n + (t_s - last + step_s * (i + 1) - tm) * slope
+    if n >= 2 and not hold and spread > 1e-12:
+        for a in range(3):
+            slope = (sft[a] - tm * sf[a]) / spread  # [N/s]
+            for i in range(k):
+                out[i, a] = sf[a] / n + (t_s - last + step_s * (i + 1) - tm) * slope
+    for i in range(k):
+        for a in range(3):
+            out[i, a] = min(max(out[i, a], -bound[a]), bound[a])
 
 
 def forecast_and_bound(
@@ -97,7 +98,7 @@ def forecast_and_bound(
     out, bound = np.empty((horizon_steps, 3)), np.empty(3)
     th = np.ascontiguousarray(threshold, dtype=float)
     _forecast_kernel(t_s, times, f, step_s, window_s, mode == "hold", th, out, bound)
-    return np.clip(out, -bound, bound, out=out), bound
+    return out, bound
 
 
 def forecast_bound(

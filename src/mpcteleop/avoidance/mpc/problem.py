@@ -19,9 +19,10 @@ thresholds. Obstacles farther than the robot can reach are culled (:func:`reach_
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -172,14 +173,46 @@ def build_problem(
     """
     x0 = np.concatenate([np.asarray(obs.x_s, float), np.asarray(obs.xd_s, float)])
     x0 = np.where(np.isfinite(x0), x0, 0.0)
-    F = np.asarray(mpc.force_threshold, dtype=float)
+    c = _constants(mpc, obstacles)
     f_hat, _bound = forecast_and_bound(
         obs.t_s, obs.force_t_s, obs.force, horizon_steps=mpc.horizon_steps, step_s=mpc.step_s,
-        window_s=mpc.forecast_window_s, mode=mpc.forecast, threshold=F,
+        window_s=mpc.forecast_window_s, mode=mpc.forecast, threshold=c.F,
     )  # fmt: skip
-    raw = obs.points if obstacles == "points" else obs.segments
+    raw = np.asarray(obs.points if obstacles == "points" else obs.segments, dtype=float)
     reach = reach_radius(model, mpc, x0)
     culled, d0 = _cull(raw, obstacles, x0[:2], reach)
+    return MpcProblem(
+        model=model, params=mpc, x0=x0, f_hat=f_hat,
+        f_con=np.minimum(np.maximum(f_hat, c.force_low), c.F), obstacles=culled,
+        obstacle_d0=d0, kind=obstacles, n_obstacles=raw.size // c.columns, reach_m=reach,
+        prm=c.prm, w=c.w, Q=c.Q, F=c.F,
+    )  # fmt: skip
+
+
+class _Constants(NamedTuple):
+    """What a problem takes from its parameters alone (shared by its problems: not to be
+    written to). force_low is -F; columns, the numbers per obstacle."""
+
+    prm: ProblemScalars
+    w: FloatArray
+    Q: FloatArray
+    F: FloatArray
+    force_low: FloatArray
+    columns: int
+
+
+def _constants(mpc: MpcParams, obstacles: str) -> _Constants:
+    """The parts of every problem of ``mpc`` and one obstacle kind, built once per
+    parameter set: a solve runs every T_s, and converting parameters to arrays is a good
+    part of building one. Parameters holding lists (not hashable) are converted each time."""
+    try:
+        return _cached_constants(mpc, obstacles)
+    except TypeError:
+        return _make_constants(mpc, obstacles)
+
+
+def _make_constants(mpc: MpcParams, obstacles: str) -> _Constants:
+    F = np.asarray(mpc.force_threshold, dtype=float)
     prm = ProblemScalars(
         lam=float(mpc.angle_weight), eps=float(mpc.eps), radius_m=float(mpc.radius_m),
         TV=float(mpc.speed_threshold_m_s), RV=float(mpc.turn_rate_threshold_rad_s),
@@ -187,13 +220,14 @@ def build_problem(
         thesis_distance=mpc.distance == "thesis", segments=obstacles != "points",
         sharpness=SHARPNESS,
     )  # fmt: skip
-    return MpcProblem(
-        model=model, params=mpc, x0=x0, f_hat=f_hat, f_con=np.clip(f_hat, -F, F),
-        obstacles=culled, obstacle_d0=d0, kind=obstacles,
-        n_obstacles=int(np.asarray(raw).reshape(-1, 2 if obstacles == "points" else 4).shape[0]),
-        reach_m=reach, prm=prm, w=np.asarray(mpc.step_weights, dtype=float),
-        Q=np.asarray(mpc.force_weight, dtype=float), F=F,
+    return _Constants(
+        prm=prm, w=np.asarray(mpc.step_weights, dtype=float),
+        Q=np.asarray(mpc.force_weight, dtype=float), F=F, force_low=-F,
+        columns=2 if obstacles == "points" else 4,
     )  # fmt: skip
+
+
+_cached_constants = functools.lru_cache(maxsize=32)(_make_constants)
 
 
 # ---------------------------------------------------------------- Python interface --------
@@ -347,9 +381,9 @@ def shift_plan(z: FloatArray, tail: FloatArray | None = None) -> FloatArray:
 
     The new last step repeats the old one, or is ``tail`` (2,) if given.
     """
-    zz = np.asarray(z, dtype=float).reshape(-1, 2)
-    last = zz[-1:] if tail is None else np.asarray(tail, dtype=float).reshape(1, 2)
-    return np.ascontiguousarray(np.vstack([zz[1:], last]).reshape(-1))
+    zz = np.asarray(z, dtype=float).reshape(-1)
+    last = zz[-2:] if tail is None else np.asarray(tail, dtype=float).reshape(2)
+    return np.concatenate((zz[2:], last))
 
 
 def nearest_point(problem: MpcProblem) -> FloatArray | None:
