@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mpcteleop.errors import ConfigError
-from mpcteleop.mapping._segment_kernel import echo_weight
+from mpcteleop.mapping._segment_kernel import RangeNoise, echo_weight
 from mpcteleop.mapping.adapters import SegmentsModel
 from mpcteleop.mapping.hough import HoughMapper
 from mpcteleop.mapping.segments import SegmentExtractor
@@ -156,12 +156,10 @@ def test_confidence_grows_with_support(rng: np.random.Generator) -> None:
 
 
 def test_echo_weight_falls_with_range_and_incidence() -> None:
-    w = [echo_weight(r, 1.0, 0.01, 0.01, math.radians(2.0)) for r in (0.5, 1.0, 1.5, 3.0)]
+    noise = RangeNoise(0.01, 0.01, math.radians(2.0))
+    w = [echo_weight(r, 1.0, noise) for r in (0.5, 1.0, 1.5, 3.0)]
     assert w[0] == w[1] == 1.0 and w[1] > w[2] > w[3]
-    wi = [
-        echo_weight(1.5, math.cos(math.radians(a)), 0.01, 0.01, math.radians(2.0))
-        for a in (0.0, 20.0, 40.0)
-    ]
+    wi = [echo_weight(1.5, math.cos(math.radians(a)), noise) for a in (0.0, 20.0, 40.0)]
     assert wi[0] > wi[1] > wi[2]
 
 

@@ -18,17 +18,20 @@ Layout of the state arrays (all owned by ``HoughState``):
 * a uniform grid over the stack for line 1: hash ``gkeys``/``ghead`` (G,) of grid cells,
   each the head of a linked list ``eseg``/``enext`` (E,) of segment ids;
 * ``cnt`` (int64 counters): see the ``C_*`` indices of ``_stack_grid``.
+
+The kernels take them as three named tuples: :class:`HoughSettings` (constants),
+:class:`Cells` (the accumulator) and :class:`._stack_grid.Stack` (the stack and its grid).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import NamedTuple
 
 import numpy as np
 
 from .._jit import jit as _jit
-from ..geometry import segment_projection_xy
+from ..geometry import FloatArray, segment_projection_xy
 from ._stack_grid import (
     C_CLOCK,
     C_DISCARDED,
@@ -38,12 +41,23 @@ from ._stack_grid import (
     C_SEGS,
     EMPTY,
     MIX,
+    IntArray,
+    Stack,
     on_stack,
     register_segment,
     seg_dist2,
 )
 
-__all__ = ["DONE", "NEED_EVICT", "NEED_INDEX", "NEED_STACK", "process_points", "rebuild_cells"]
+__all__ = [
+    "DONE",
+    "NEED_EVICT",
+    "NEED_INDEX",
+    "NEED_STACK",
+    "Cells",
+    "HoughSettings",
+    "process_points",
+    "rebuild_cells",
+]
 
 # Status codes returned by process_points with the index of the next point to process.
 DONE, NEED_EVICT, NEED_STACK, NEED_INDEX = 0, 1, 2, 3
@@ -52,8 +66,37 @@ _MAX_UNINDEXED = 16  # segments checked one by one before the caller grows the g
 _LOW62 = (1 << 62) - 1
 
 
+class HoughSettings(NamedTuple):
+    """The constants of one extractor (Table 6.2, E11).
+
+    cos_t, sin_t : (n_theta,) of the theta bins; inv_res_rho : 1 / Res_rho [1/m]
+    lthr2 : LThr^2 [m^2]; tol : the line-1 tolerance [m]; cell_m : the grid's side [m]
+    n_thr : NThr; max_live : most cells held; clear_explained : see ``HoughMapper``
+    """
+
+    cos_t: FloatArray
+    sin_t: FloatArray
+    inv_res_rho: float
+    lthr2: float
+    tol: float
+    cell_m: float
+    n_thr: int
+    max_live: int
+    clear_explained: bool
+
+
+class Cells(NamedTuple):
+    """The accumulator (module notes): cnt the counters (shared with the stack), cint (C, 3)
+    key, accumulator and clock, cf (C, 10) the points of each cell, ready (C,)."""
+
+    cnt: IntArray
+    cint: IntArray
+    cf: FloatArray
+    ready: IntArray
+
+
 @_jit
-def _cell_slot(cint: Any, rb: int, t: int, n_theta: int) -> int:
+def _cell_slot(cint: IntArray, rb: int, t: int, n_theta: int) -> int:
     """Slot of cell (theta bin t, rho bin rb), key ``rb * n_theta + t``, or the free slot.
 
     Cells of one theta bin and 8 consecutive rho bins hash to one block of 8 slots, so the
@@ -70,7 +113,7 @@ def _cell_slot(cint: Any, rb: int, t: int, n_theta: int) -> int:
 
 
 @_jit
-def _vote(px: float, py: float, h: int, lthr2: float, cint: Any, cf: Any) -> None:
+def _vote(px: float, py: float, h: int, lthr2: float, cint: IntArray, cf: FloatArray) -> None:
     """Table 5.3 lines 6-29 for one cell; Prod and the slack variables as in E12."""
     a = cint[h, 1]
     if a == 0:  # lines 6-9
@@ -109,7 +152,7 @@ def _vote(px: float, py: float, h: int, lthr2: float, cint: Any, cf: Any) -> Non
 
 
 @_jit
-def _misalignment(h: int, n_theta: int, cint: Any, cf: Any) -> float:
+def _misalignment(h: int, n_theta: int, cint: IntArray, cf: FloatArray) -> float:
     """|(RE - LE) . n_theta| of a cell: zero when its segment lies along the cell's line."""
     t = cint[h, 0] % n_theta
     theta = math.pi * t / n_theta
@@ -119,7 +162,7 @@ def _misalignment(h: int, n_theta: int, cint: Any, cf: Any) -> float:
 
 
 @_jit
-def _unready(h: int, cnt: Any, ready: Any) -> None:
+def _unready(h: int, cnt: IntArray, ready: IntArray) -> None:
     """Drop slot ``h`` from the ready list, if it is there."""
     last = cnt[C_READY] - 1
     for j in range(last + 1):
@@ -131,18 +174,7 @@ def _unready(h: int, cnt: Any, ready: Any) -> None:
 
 @_jit
 def _clear_explained(
-    k: int,
-    n_theta: int,
-    inv_res_rho: float,
-    tol: float,
-    cos_t: Any,
-    sin_t: Any,
-    cnt: Any,
-    cint: Any,
-    cf: Any,
-    ready: Any,
-    segs: Any,
-    q: Any,
+    k: int, hs: HoughSettings, cells: Cells, segs: FloatArray, q: FloatArray
 ) -> None:
     """Clear the cells on the curves of the points ``q`` (m, 2) lying wholly on segment k.
 
@@ -150,11 +182,13 @@ def _clear_explained(
     the new segment: its evidence is explained by that segment, so the votes are withdrawn,
     as the progressive probabilistic Hough transform does after each detection.
     """
-    tol2 = tol * tol
+    cint, cf = cells.cint, cells.cf
+    n_theta = hs.cos_t.shape[0]
+    tol2 = hs.tol * hs.tol
     s = segs[k]
     for i in range(q.shape[0]):
         for t in range(n_theta):
-            rb = math.floor((q[i, 0] * cos_t[t] + q[i, 1] * sin_t[t]) * inv_res_rho + 0.5)
+            rb = math.floor((q[i, 0] * hs.cos_t[t] + q[i, 1] * hs.sin_t[t]) * hs.inv_res_rho + 0.5)
             h = _cell_slot(cint, rb, t, n_theta)
             a = cint[h, 1]
             if cint[h, 0] == EMPTY or a == 0:
@@ -163,35 +197,17 @@ def _clear_explained(
                 a < 2 or seg_dist2(cf[h, 6], cf[h, 7], s) <= tol2
             ):
                 cint[h, 1] = 0
-                _unready(h, cnt, ready)
+                _unready(h, cells.cnt, cells.ready)
 
 
 @_jit
-def _push_best(
-    n_theta: int,
-    inv_res_rho: float,
-    tol: float,
-    cell_m: float,
-    clear_explained: bool,
-    cos_t: Any,
-    sin_t: Any,
-    cnt: Any,
-    cint: Any,
-    cf: Any,
-    ready: Any,
-    segs: Any,
-    skeys: Any,
-    gkeys: Any,
-    ghead: Any,
-    eseg: Any,
-    enext: Any,
-) -> None:
-    """Table 5.3 lines 31-36 on the cells whose accumulator reached NThr.
+def _best_ready(n_theta: int, cells: Cells) -> int:
+    """Table 5.3 line 31 among the cells whose accumulator reached NThr: the slot of cell*.
 
     Ties of the largest accumulator go to the longest [LE, RE], then to the cell whose line
-    is best aligned with [LE, RE], then to the smallest key. With ``clear_explained`` the
-    cells explained by the new segment are cleared too (see ``_clear_explained``).
+    is best aligned with [LE, RE], then to the smallest key.
     """
+    cnt, cint, cf, ready = cells
     best = ready[0]
     for j in range(1, cnt[C_READY]):
         h = ready[j]
@@ -209,51 +225,38 @@ def _push_best(
         misb = _misalignment(best, n_theta, cint, cf)
         if mis < misb or (mis == misb and cint[h, 0] < cint[best, 0]):
             best = h
-    h = best
+    return int(best)
+
+
+@_jit
+def _push_best(hs: HoughSettings, cells: Cells, st: Stack) -> None:
+    """Table 5.3 lines 31-36 on the cells whose accumulator reached NThr: push cell*'s
+    [LE, RE] and clear it. With ``clear_explained`` the cells explained by the new segment
+    are cleared too (see ``_clear_explained``)."""
+    cnt, cint, cf = cells.cnt, cells.cint, cells.cf
+    h = _best_ready(hs.cos_t.shape[0], cells)
     k = cnt[C_SEGS]
-    segs[k, 0] = cf[h, 4]
-    segs[k, 1] = cf[h, 5]
-    segs[k, 2] = cf[h, 6]
-    segs[k, 3] = cf[h, 7]
-    skeys[k] = cint[h, 0]
+    st.segs[k, 0] = cf[h, 4]
+    st.segs[k, 1] = cf[h, 5]
+    st.segs[k, 2] = cf[h, 6]
+    st.segs[k, 3] = cf[h, 7]
+    st.skeys[k] = cint[h, 0]
     cnt[C_SEGS] = k + 1
-    if cnt[C_INDEXED] == k and register_segment(
-        k, segs, tol, cell_m, cnt, gkeys, ghead, eseg, enext
-    ):
+    if cnt[C_INDEXED] == k and register_segment(k, st, hs.tol, hs.cell_m):
         cnt[C_INDEXED] = k + 1
     cint[h, 1] = 0  # line 35: clear cell* (its slot stays, free to be hit again)
-    _unready(h, cnt, ready)
-    if clear_explained:
+    _unready(h, cnt, cells.ready)
+    if hs.clear_explained:
         q = np.empty((4, 2))
         for j in range(4):
             q[j, 0] = cf[h, 2 * j]
             q[j, 1] = cf[h, 2 * j + 1]
-        _clear_explained(k, n_theta, inv_res_rho, tol, cos_t, sin_t, cnt, cint, cf, ready, segs, q)
+        _clear_explained(k, hs, cells, st.segs, q)
 
 
 @_jit
 def process_points(
-    points: Any,
-    start: int,
-    cos_t: Any,
-    sin_t: Any,
-    inv_res_rho: float,
-    lthr2: float,
-    tol: float,
-    cell_m: float,
-    n_thr: int,
-    max_live: int,
-    clear_explained: bool,
-    cnt: Any,
-    cint: Any,
-    cf: Any,
-    ready: Any,
-    segs: Any,
-    skeys: Any,
-    gkeys: Any,
-    ghead: Any,
-    eseg: Any,
-    enext: Any,
+    points: FloatArray, start: int, hs: HoughSettings, cells: Cells, st: Stack
 ) -> tuple[int, int]:
     """Run Table 5.3 on ``points[start:]`` in order until done or out of room.
 
@@ -262,12 +265,13 @@ def process_points(
     ``NEED_INDEX`` (the grid over the stack is full). The caller makes room and calls again
     from ``i``; the result is as if uninterrupted.
     """
-    n_theta = cos_t.shape[0]
-    tol2 = tol * tol
+    cnt, cint, cf, ready = cells
+    cos_t, sin_t, n_theta = hs.cos_t, hs.sin_t, hs.cos_t.shape[0]
+    tol2 = hs.tol * hs.tol
     for i in range(start, points.shape[0]):
-        if cnt[C_LIVE] + n_theta > max_live:
+        if cnt[C_LIVE] + n_theta > hs.max_live:
             return i, NEED_EVICT
-        if cnt[C_SEGS] >= segs.shape[0]:
+        if cnt[C_SEGS] >= st.segs.shape[0]:
             return i, NEED_STACK
         if cnt[C_SEGS] - cnt[C_INDEXED] > _MAX_UNINDEXED:
             return i, NEED_INDEX
@@ -275,13 +279,13 @@ def process_points(
         py = points[i, 1]
         if not (math.isfinite(px) and math.isfinite(py)):
             continue  # no echo
-        if on_stack(px, py, tol2, cell_m, segs, cnt, gkeys, ghead, eseg, enext):
+        if on_stack(px, py, tol2, hs.cell_m, st):
             cnt[C_DISCARDED] += 1  # line 1: terminate
             continue
         cnt[C_CLOCK] += 1
         clock = cnt[C_CLOCK]
         for t in range(n_theta):  # lines 3-4: the cells the curve (5.6) crosses
-            rb = math.floor((px * cos_t[t] + py * sin_t[t]) * inv_res_rho + 0.5)
+            rb = math.floor((px * cos_t[t] + py * sin_t[t]) * hs.inv_res_rho + 0.5)
             key = rb * n_theta + t
             h = _cell_slot(cint, rb, t, n_theta)
             if cint[h, 0] == EMPTY:
@@ -290,48 +294,23 @@ def process_points(
                 cnt[C_LIVE] += 1
             cint[h, 2] = clock
             before = cint[h, 1]
-            _vote(px, py, h, lthr2, cint, cf)
-            if before < n_thr <= cint[h, 1]:
+            _vote(px, py, h, hs.lthr2, cint, cf)
+            if before < hs.n_thr <= cint[h, 1]:
                 ready[cnt[C_READY]] = h
                 cnt[C_READY] += 1
         if cnt[C_READY] > 0:  # line 31: only these cells can hold n_max >= NThr
-            _push_best(
-                n_theta,
-                inv_res_rho,
-                tol,
-                cell_m,
-                clear_explained,
-                cos_t,
-                sin_t,
-                cnt,
-                cint,
-                cf,
-                ready,
-                segs,
-                skeys,
-                gkeys,
-                ghead,
-                eseg,
-                enext,
-            )
+            _push_best(hs, cells, st)
     return points.shape[0], DONE
 
 
 @_jit
-def rebuild_cells(
-    keep_after: int,
-    n_thr: int,
-    n_theta: int,
-    cnt: Any,
-    cint: Any,
-    cf: Any,
-    ready: Any,
-) -> None:
+def rebuild_cells(keep_after: int, n_thr: int, n_theta: int, cells: Cells) -> None:
     """Evict the cells last hit at or before clock ``keep_after`` (those that are not ready).
 
     Rehashes the survivors in place (open addressing cannot delete otherwise) and rebuilds
     the ready list.
     """
+    cnt, cint, cf, ready = cells
     n = 0
     for h in range(cint.shape[0]):
         if cint[h, 0] != EMPTY and (cint[h, 2] > keep_after or cint[h, 1] >= n_thr):

@@ -4,20 +4,23 @@ The inner loop of :class:`mpcteleop.mapping.segments.SegmentExtractor` (read tha
 first), on the echo model and segment rows of ``_segment_kernel``. Layout of the state:
 
 * echoes in ``E`` (N, 7) and the buffer ``be`` (B, 7): point p (2), origin o (2), range R,
-  unit axis b (2); ``bi`` (B, 2) int: alive, stamp. The buffer is a ring of the echoes no
-  segment explains, the oldest overwritten first;
-* ``fp`` float parameters and ``ip`` int parameters (the ``P_*`` and ``Q_*`` indices);
+  unit axis b (2) (:class:`._segment_kernel.Echo`); ``bi`` (B, 2) int: alive, stamp. The
+  buffer is a ring of the echoes no segment explains, the oldest overwritten first
+  (:class:`Buffer`);
+* the constants in :class:`DetectSettings`;
 * ``cnt`` int64 counters (the ``C_*`` indices).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .._jit import jit as _jit
+from ..geometry import FloatArray
 from ._segment_kernel import (
     F_C,
     F_HI,
@@ -31,47 +34,70 @@ from ._segment_kernel import (
     I_BORN,
     I_COUNT,
     I_STAMP,
+    Cone,
+    RangeNoise,
+    Rows,
     assign_echo,
+    echo_at,
     echo_weight,
     merge_around,
+    outside_box,
     reflect,
     reflect_u,
     seg_add,
     seg_derive,
 )
 
-__all__ = ["DONE", "NEED_ROWS", "process_echoes"]
+__all__ = ["DONE", "NEED_ROWS", "Buffer", "DetectSettings", "process_echoes"]
 
 DONE, NEED_ROWS = 0, 1
 
-# float parameters
-P_TOL, P_GAP, P_WIN, P_SIN_MERGE, P_MERGE_DIST = 0, 1, 2, 3, 4
-P_COS_B, P_SIN_B, P_COS_INC, P_SIG0, P_SIGK, P_SIGB = 5, 6, 7, 8, 9, 10
-NP = 11
-# int parameters
-Q_NTHR, Q_KMAX = 0, 1
-NQ = 2
 # counters
 C_NSEG, C_HEAD, C_STAMP, C_EXPLAINED, C_BUFFERED, C_SEEDS, C_CREATED, C_HINT = range(8)
 N_COUNTERS = 8
 
+IntArray = NDArray[np.int64]
+
+
+class DetectSettings(NamedTuple):
+    """The constants of one extractor (``MapperParams``, module notes of ``segments``).
+
+    tol : fit tolerance [m]; gap : largest gap inside a segment [m]; win : the seed window
+    [m]; sin_merge, merge_dist : the merge angle's sine and distance [m]; cone, noise : the
+    echo model; n_thr : NThr; kmax : buffered echoes a seed votes with; cos_t, sin_t :
+    (n_theta,) of the seed's theta bins
+    """
+
+    tol: float
+    gap: float
+    win: float
+    sin_merge: float
+    merge_dist: float
+    cone: Cone
+    noise: RangeNoise
+    n_thr: int
+    kmax: int
+    cos_t: FloatArray
+    sin_t: FloatArray
+
+
+class Buffer(NamedTuple):
+    """The ring of unexplained echoes: ``be`` (B, 7) echo rows, ``bi`` (B, 2) alive, stamp."""
+
+    be: FloatArray
+    bi: IntArray
+
 
 @_jit
 def _reflect_buffered(
-    be: Any, j: int, nx: float, ny: float, c: float, fp: Any
+    buf: Buffer, j: int, nx: float, ny: float, c: float, cone: Cone
 ) -> tuple[float, float, float, bool]:
-    """:func:`reflect` of buffered echo j on the line n . x = c (a row of ``be`` holds the
-    echo point, the beam origin, the range and the beam direction)."""
-    return reflect(
-        be[j, 0], be[j, 1], be[j, 2], be[j, 3], be[j, 4], be[j, 5], be[j, 6],
-        nx, ny, c, fp[P_COS_B], fp[P_SIN_B], fp[P_COS_INC],
-    )  # fmt: skip
+    """:func:`reflect` of buffered echo j on the line n . x = c."""
+    return reflect(echo_at(buf.be, j), nx, ny, c, cone)
 
 
 @_jit
-def _seed_line(
-    e: int, fp: Any, ip: Any, cos_t: Any, sin_t: Any, be: Any, bi: Any
-) -> tuple[float, float, float]:
+def _seed_line(e: int, ds: DetectSettings, buf: Buffer) -> tuple[float, float, float]:
     """Best line through buffered echo e (a Hough vote restricted to e's curve).
 
     For each theta bin, the line of that normal through e's reflection point collects the
@@ -79,94 +105,76 @@ def _seed_line(
     it within the tolerance and within the seed window along it. Returns ``(nx, ny, c)`` of
     the heaviest line with at least NThr echoes, or ``c = nan``.
     """
-    tol, win = fp[P_TOL], fp[P_WIN]
-    cos_b, sin_b, cos_inc = fp[P_COS_B], fp[P_SIN_B], fp[P_COS_INC]
-    n_thr, kmax = ip[Q_NTHR], ip[Q_KMAX]
+    tol, win, cone, noise = ds.tol, ds.win, ds.cone, ds.noise
+    be, bi = buf
     B = be.shape[0]
-    px, py, ox, oy, r, bx, by = be[e, 0], be[e, 1], be[e, 2], be[e, 3], be[e, 4], be[e, 5], be[e, 6]
-    nb = np.empty(kmax, np.int64)
+    echo = echo_at(be, e)
+    px, py, r, bx, by = echo.px, echo.py, echo.r, echo.bx, echo.by
+    nb = np.empty(ds.kmax, np.int64)
     k = 0
     for step in range(1, B):  # newest first
         j = (e - step) % B
         if bi[j, 0] == 0:
             continue
-        reach = win + (r + be[j, 4]) * sin_b
+        reach = win + (r + be[j, 4]) * cone.sin_b
         if (be[j, 0] - px) ** 2 + (be[j, 1] - py) ** 2 <= reach * reach:
             nb[k] = j
             k += 1
-            if k == kmax:
+            if k == ds.kmax:
                 break
-    if k + 1 < n_thr:
+    if k + 1 < ds.n_thr:
         return 0.0, 0.0, math.nan
     best_w = -1.0
     bnx = bny = 0.0
     bc = math.nan
-    for t in range(cos_t.shape[0]):
-        nx, ny = cos_t[t], sin_t[t]
+    for t in range(ds.cos_t.shape[0]):
+        nx, ny = ds.cos_t[t], ds.sin_t[t]
         ux, uy = (nx, ny) if nx * bx + ny * by >= 0.0 else (-nx, -ny)
-        qx, qy, ci, ok = reflect_u(px, py, ox, oy, r, bx, by, ux, uy, cos_b, sin_b, cos_inc)
+        qx, qy, ci, ok = reflect_u(echo, ux, uy, cone)
         if not ok:
             continue
         c = nx * qx + ny * qy
         te = qx * ny - qy * nx
         n = 1
-        w = echo_weight(r, ci, fp[P_SIG0], fp[P_SIGK], fp[P_SIGB])
+        w = echo_weight(r, ci, noise)
         for m in range(k):
             j = nb[m]
-            jx, jy, jci, jok = _reflect_buffered(be, j, nx, ny, c, fp)
+            jx, jy, jci, jok = _reflect_buffered(buf, j, nx, ny, c, cone)
             if jok and abs(nx * jx + ny * jy - c) <= tol and abs(jx * ny - jy * nx - te) <= win:
                 n += 1
-                w += echo_weight(be[j, 4], jci, fp[P_SIG0], fp[P_SIGK], fp[P_SIGB])
-        if n >= n_thr and w > best_w:
+                w += echo_weight(be[j, 4], jci, noise)
+        if n >= ds.n_thr and w > best_w:
             best_w, bnx, bny, bc = w, nx, ny, c
     return bnx, bny, bc
 
 
 @_jit
 def _gather(
-    nx: float, ny: float, c: float, fp: Any, be: Any, bi: Any, idx: Any, q: Any, w: Any
-) -> int:
+    nx: float, ny: float, c: float, ds: DetectSettings, buf: Buffer, idx: IntArray,
+    q: FloatArray, w: FloatArray,
+) -> int:  # fmt: skip
     """Buffered echoes whose reflection point lies on n . x = c within the tolerance."""
+    be, bi = buf
     m = 0
     for j in range(be.shape[0]):
         if bi[j, 0] == 0:
             continue
-        qx, qy, ci, ok = _reflect_buffered(be, j, nx, ny, c, fp)
-        if ok and abs(nx * qx + ny * qy - c) <= fp[P_TOL]:
+        qx, qy, ci, ok = _reflect_buffered(buf, j, nx, ny, c, ds.cone)
+        if ok and abs(nx * qx + ny * qy - c) <= ds.tol:
             idx[m] = j
             q[m, 0] = qx
             q[m, 1] = qy
-            w[m] = echo_weight(be[j, 4], ci, fp[P_SIG0], fp[P_SIGK], fp[P_SIGB])
+            w[m] = echo_weight(be[j, 4], ci, ds.noise)
             m += 1
     return m
 
 
 @_jit
-def _fit(q: Any, w: Any, m: int) -> tuple[float, float, float]:
-    """Weighted total-least-squares line of q[:m]: ``(nx, ny, c)``."""
-    sw = mx = my = 0.0
-    for i in range(m):
-        sw += w[i]
-        mx += w[i] * q[i, 0]
-        my += w[i] * q[i, 1]
-    mx /= sw
-    my /= sw
-    sxx = sxy = syy = 0.0
-    for i in range(m):
-        dx, dy = q[i, 0] - mx, q[i, 1] - my
-        sxx += w[i] * dx * dx
-        sxy += w[i] * dx * dy
-        syy += w[i] * dy * dy
-    a = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
-    nx, ny = -math.sin(a), math.cos(a)
-    return nx, ny, nx * mx + ny * my
-
-
-@_jit
-def _new_row(
-    sf: Any, si: Any, k: int, q: Any, w: Any, order: Any, lo: int, hi: int, stamp: int
-) -> None:
-    """Row k from the supporting points q[order[lo:hi]] (sorted along the line)."""
+def _scatter(
+    q: FloatArray, w: FloatArray, order: IntArray, lo: int, hi: int
+) -> tuple[float, float, float, float, float, float]:
+    """Weight, weighted mean (2) and weighted scatter about it (xx, xy, yy) of the points
+    ``q[order[lo:hi]]``."""
     sw = mx = my = 0.0
     for i in range(lo, hi):
         j = order[i]
@@ -182,6 +190,26 @@ def _new_row(
         sxx += w[j] * dx * dx
         sxy += w[j] * dx * dy
         syy += w[j] * dy * dy
+    return sw, mx, my, sxx, sxy, syy
+
+
+@_jit
+def _fit(q: FloatArray, w: FloatArray, m: int) -> tuple[float, float, float]:
+    """Weighted total-least-squares line of q[:m]: ``(nx, ny, c)``."""
+    _sw, mx, my, sxx, sxy, syy = _scatter(q, w, np.arange(m), 0, m)
+    a = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    nx, ny = -math.sin(a), math.cos(a)
+    return nx, ny, nx * mx + ny * my
+
+
+@_jit
+def _new_row(
+    rows: Rows, k: int, q: FloatArray, w: FloatArray, order: IntArray, lo: int, hi: int,
+    stamp: int,
+) -> None:  # fmt: skip
+    """Row k from the supporting points q[order[lo:hi]] (sorted along the line)."""
+    sf, si = rows
+    sw, mx, my, sxx, sxy, syy = _scatter(q, w, order, lo, hi)
     sf[k, :] = 0.0
     sf[k, F_W] = sw
     sf[k, F_M], sf[k, F_M + 1] = mx, my
@@ -196,10 +224,12 @@ def _new_row(
 
 
 @_jit
-def _absorb(k: int, fp: Any, cnt: Any, sf: Any, si: Any, be: Any, bi: Any) -> int:
+def _absorb(k: int, ds: DetectSettings, cnt: IntArray, rows: Rows, buf: Buffer) -> int:
     """Move the buffered echoes that row k now explains into it (its end moved or it is
     new), merging as its ends move; returns k's final row."""
-    tol, gap = fp[P_TOL], fp[P_GAP]
+    tol, gap = ds.tol, ds.gap
+    sf = rows.sf
+    be, bi = buf
     moved = True
     while moved:
         moved = False
@@ -210,58 +240,41 @@ def _absorb(k: int, fp: Any, cnt: Any, sf: Any, si: Any, be: Any, bi: Any) -> in
             if bi[j, 0] == 0:
                 continue
             px, py, r = be[j, 0], be[j, 1], be[j, 4]
-            margin = tol + gap + r * fp[P_SIN_B]
-            if (
-                px < min(x1, x2) - margin
-                or px > max(x1, x2) + margin
-                or py < min(y1, y2) - margin
-                or py > max(y1, y2) + margin
-            ):
+            if outside_box(px, py, x1, y1, x2, y2, tol + gap + r * ds.cone.sin_b):
                 continue
-            qx, qy, ci, ok = _reflect_buffered(be, j, nx, ny, c, fp)
+            qx, qy, ci, ok = _reflect_buffered(buf, j, nx, ny, c, ds.cone)
             if not ok or abs(nx * qx + ny * qy - c) > tol:
                 continue
             t = (qx - x1) * ny - (qy - y1) * nx
             if t < -gap or t > length + gap:
                 continue
             bi[j, 0] = 0
-            w = echo_weight(r, ci, fp[P_SIG0], fp[P_SIGK], fp[P_SIGB])
-            if seg_add(sf, si, k, qx, qy, w, bi[j, 1]):
+            w = echo_weight(r, ci, ds.noise)
+            if seg_add(rows, k, qx, qy, w, bi[j, 1]):
                 moved = True
         if moved:
-            k = merge_around(sf, si, cnt[C_NSEG], k, fp[P_SIN_MERGE], fp[P_MERGE_DIST], gap)
+            k = merge_around(rows, cnt[C_NSEG], k, ds.sin_merge, ds.merge_dist, gap)
     return k
 
 
 @_jit
-def _detect(
-    e: int,
-    fp: Any,
-    ip: Any,
-    cos_t: Any,
-    sin_t: Any,
-    cnt: Any,
-    sf: Any,
-    si: Any,
-    be: Any,
-    bi: Any,
-) -> None:
+def _detect(e: int, ds: DetectSettings, cnt: IntArray, rows: Rows, buf: Buffer) -> None:
     """Seed at buffered echo e; fit, split at gaps, push the well-supported runs, merge."""
-    nx, ny, c = _seed_line(e, fp, ip, cos_t, sin_t, be, bi)
+    nx, ny, c = _seed_line(e, ds, buf)
     if math.isnan(c):
         return
     cnt[C_SEEDS] += 1
-    B = be.shape[0]
+    B = buf.be.shape[0]
     idx = np.empty(B, np.int64)
     q = np.empty((B, 2))
     w = np.empty(B)
     m = 0
     for _ in range(2):  # gather on the line, refit by least squares, gather again
-        m = _gather(nx, ny, c, fp, be, bi, idx, q, w)
-        if m < ip[Q_NTHR]:
+        m = _gather(nx, ny, c, ds, buf, idx, q, w)
+        if m < ds.n_thr:
             return
         nx, ny, c = _fit(q, w, m)
-    m = _gather(nx, ny, c, fp, be, bi, idx, q, w)
+    m = _gather(nx, ny, c, ds, buf, idx, q, w)
     t = np.empty(m)
     for i in range(m):
         t[i] = q[i, 0] * ny - q[i, 1] * nx
@@ -269,33 +282,23 @@ def _detect(
     lo = 0
     stamp = cnt[C_STAMP]
     for i in range(1, m + 1):
-        if i < m and t[order[i]] - t[order[i - 1]] <= fp[P_GAP]:
+        if i < m and t[order[i]] - t[order[i - 1]] <= ds.gap:
             continue
-        if i - lo >= ip[Q_NTHR]:  # a contiguous run: a segment
+        if i - lo >= ds.n_thr:  # a contiguous run: a segment
             k = cnt[C_NSEG]
-            _new_row(sf, si, k, q, w, order, lo, i, stamp)
+            _new_row(rows, k, q, w, order, lo, i, stamp)
             cnt[C_NSEG] = k + 1
             cnt[C_CREATED] += 1
             for j in range(lo, i):
-                bi[idx[order[j]], 0] = 0
-            k = merge_around(sf, si, cnt[C_NSEG], k, fp[P_SIN_MERGE], fp[P_MERGE_DIST], fp[P_GAP])
-            _absorb(k, fp, cnt, sf, si, be, bi)
+                buf.bi[idx[order[j]], 0] = 0
+            k = merge_around(rows, cnt[C_NSEG], k, ds.sin_merge, ds.merge_dist, ds.gap)
+            _absorb(k, ds, cnt, rows, buf)
         lo = i
 
 
 @_jit
 def process_echoes(
-    E: Any,
-    start: int,
-    fp: Any,
-    ip: Any,
-    cos_t: Any,
-    sin_t: Any,
-    cnt: Any,
-    sf: Any,
-    si: Any,
-    be: Any,
-    bi: Any,
+    E: FloatArray, start: int, ds: DetectSettings, cnt: IntArray, rows: Rows, buf: Buffer
 ) -> tuple[int, int]:
     """Feed echoes ``E[start:]`` in order until done or out of segment rows.
 
@@ -305,41 +308,23 @@ def process_echoes(
     ``NEED_ROWS`` (the caller makes room and calls again from i; the result is as if
     uninterrupted).
     """
+    be, bi = buf
     B = be.shape[0]
-    room = B // max(1, ip[Q_NTHR]) + 1  # rows one detection can push at most
+    room = B // max(1, ds.n_thr) + 1  # rows one detection can push at most
     for i in range(start, E.shape[0]):
-        if cnt[C_NSEG] + room > sf.shape[0]:
+        if cnt[C_NSEG] + room > rows.sf.shape[0]:
             return i, NEED_ROWS
         cnt[C_STAMP] += 1
         stamp = cnt[C_STAMP]
-        px, py, ox, oy, r, bx, by = E[i, 0], E[i, 1], E[i, 2], E[i, 3], E[i, 4], E[i, 5], E[i, 6]
-        k, qx, qy, ci = assign_echo(
-            px,
-            py,
-            ox,
-            oy,
-            r,
-            bx,
-            by,
-            sf,
-            si,
-            cnt[C_NSEG],
-            fp[P_TOL],
-            fp[P_GAP],
-            fp[P_COS_B],
-            fp[P_SIN_B],
-            fp[P_COS_INC],
-            cnt[C_HINT],
-        )
+        echo = echo_at(E, i)
+        k, qx, qy, ci = assign_echo(echo, rows, cnt[C_NSEG], ds.tol, ds.gap, ds.cone, cnt[C_HINT])
         cnt[C_HINT] = k
         if k >= 0:
             cnt[C_EXPLAINED] += 1
-            w = echo_weight(r, ci, fp[P_SIG0], fp[P_SIGK], fp[P_SIGB])
-            if seg_add(sf, si, k, qx, qy, w, stamp):
-                k = merge_around(
-                    sf, si, cnt[C_NSEG], k, fp[P_SIN_MERGE], fp[P_MERGE_DIST], fp[P_GAP]
-                )
-                _absorb(k, fp, cnt, sf, si, be, bi)
+            w = echo_weight(echo.r, ci, ds.noise)
+            if seg_add(rows, k, qx, qy, w, stamp):
+                k = merge_around(rows, cnt[C_NSEG], k, ds.sin_merge, ds.merge_dist, ds.gap)
+                _absorb(k, ds, cnt, rows, buf)
             continue
         e = cnt[C_HEAD]
         cnt[C_HEAD] = (e + 1) % B
@@ -348,5 +333,5 @@ def process_echoes(
         bi[e, 0] = 1
         bi[e, 1] = stamp
         cnt[C_BUFFERED] += 1
-        _detect(e, fp, ip, cos_t, sin_t, cnt, sf, si, be, bi)
+        _detect(e, ds, cnt, rows, buf)
     return E.shape[0], DONE

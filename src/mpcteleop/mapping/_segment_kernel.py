@@ -25,14 +25,20 @@ Segment rows ``sf`` (S, NF) float: weight W, weighted mean m (2), weighted scatt
 (xx, xy, yy), the extreme supporting points LO, HI (2 each), the fitted unit normal n (2)
 and offset c, the end points (4: projections of LO and HI on the line) and the weighted RMS
 residual; ``si`` (S, NI) int: alive, support count, stamp of the last update, stamp of birth.
+The kernels take an echo as :class:`Echo`, the cone as :class:`Cone`, the noise model as
+:class:`RangeNoise` and the rows as :class:`Rows`.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
 
 from .._jit import jit as _jit
+from ..geometry import FloatArray
 
 __all__ = [
     "F_C",
@@ -50,9 +56,15 @@ __all__ = [
     "I_STAMP",
     "NF",
     "NI",
+    "Cone",
+    "Echo",
+    "RangeNoise",
+    "Rows",
     "assign_echo",
+    "echo_at",
     "echo_weight",
     "merge_around",
+    "outside_box",
     "reflect",
     "reflect_u",
     "seg_add",
@@ -65,73 +77,91 @@ I_ALIVE, I_COUNT, I_STAMP, I_BORN = 0, 1, 2, 3
 NI = 4
 
 
+class Echo(NamedTuple):
+    """One echo: point p [m], beam origin o [m], range R [m] (0: a bare point) and the unit
+    beam axis b; the layout of a row of the echo arrays (module notes)."""
+
+    px: float
+    py: float
+    ox: float
+    oy: float
+    r: float
+    bx: float
+    by: float
+
+
+class Cone(NamedTuple):
+    """The beam: cos and sin of its half-width beta, and the cosine of the largest
+    incidence that still returns an echo."""
+
+    cos_b: float
+    sin_b: float
+    cos_inc: float
+
+
+class RangeNoise(NamedTuple):
+    """The echo noise of the weight: sigma_r(R) = sig0 + sig_k R [m], bearing sig_b [rad]."""
+
+    sig0: float
+    sig_k: float
+    sig_b: float
+
+
+class Rows(NamedTuple):
+    """The segment rows: ``sf`` (S, NF) float and ``si`` (S, NI) int (module notes)."""
+
+    sf: FloatArray
+    si: NDArray[np.int64]
+
+
 @_jit
-def reflect_u(
-    px: float,
-    py: float,
-    ox: float,
-    oy: float,
-    r: float,
-    bx: float,
-    by: float,
-    ux: float,
-    uy: float,
-    cos_b: float,
-    sin_b: float,
-    cos_inc: float,
-) -> tuple[float, float, float, bool]:
-    """Reflection point of an echo on a line of normal u (pointing away from the origin).
+def echo_at(a: FloatArray, j: int) -> Echo:
+    """Row j of an echo array (N, 7) as an :class:`Echo`."""
+    return Echo(a[j, 0], a[j, 1], a[j, 2], a[j, 3], a[j, 4], a[j, 5], a[j, 6])
+
+
+@_jit
+def reflect_u(e: Echo, ux: float, uy: float, cone: Cone) -> tuple[float, float, float, bool]:
+    """Reflection point of echo e on a line of normal u (pointing away from the origin).
 
     Returns ``(qx, qy, cos_i, ok)``: the point [m], the cosine of the incidence of the
     chosen ray on the line, and whether the echo can come from such a line (module notes).
     """
-    if r <= 0.0:
-        return px, py, 1.0, True
-    dot = ux * bx + uy * by
-    if dot >= cos_b:
-        return ox + r * ux, oy + r * uy, 1.0, True
-    sg = 1.0 if bx * uy - by * ux >= 0.0 else -1.0
-    ex = bx * cos_b - sg * by * sin_b
-    ey = by * cos_b + sg * bx * sin_b
+    if e.r <= 0.0:
+        return e.px, e.py, 1.0, True
+    dot = ux * e.bx + uy * e.by
+    if dot >= cone.cos_b:
+        return e.ox + e.r * ux, e.oy + e.r * uy, 1.0, True
+    sg = 1.0 if e.bx * uy - e.by * ux >= 0.0 else -1.0
+    ex = e.bx * cone.cos_b - sg * e.by * cone.sin_b
+    ey = e.by * cone.cos_b + sg * e.bx * cone.sin_b
     ci = ex * ux + ey * uy
-    return ox + r * ex, oy + r * ey, ci, ci > cos_inc
+    return e.ox + e.r * ex, e.oy + e.r * ey, ci, ci > cone.cos_inc
 
 
 @_jit
 def reflect(
-    px: float,
-    py: float,
-    ox: float,
-    oy: float,
-    r: float,
-    bx: float,
-    by: float,
-    nx: float,
-    ny: float,
-    c: float,
-    cos_b: float,
-    sin_b: float,
-    cos_inc: float,
+    e: Echo, nx: float, ny: float, c: float, cone: Cone
 ) -> tuple[float, float, float, bool]:
     """:func:`reflect_u` for the line n . x = c, u chosen on the origin's far side."""
-    if r > 0.0 and c - (nx * ox + ny * oy) < 0.0:
+    if e.r > 0.0 and c - (nx * e.ox + ny * e.oy) < 0.0:
         nx, ny = -nx, -ny
-    return reflect_u(px, py, ox, oy, r, bx, by, nx, ny, cos_b, sin_b, cos_inc)
+    return reflect_u(e, nx, ny, cone)
 
 
 @_jit
-def echo_weight(r: float, cos_i: float, sig0: float, sig_k: float, sig_b: float) -> float:
+def echo_weight(r: float, cos_i: float, noise: RangeNoise) -> float:
     """Weight of an echo of range r [m] met at incidence acos(cos_i); module notes."""
-    sr = sig0 + sig_k * r
-    ref = sig0 + sig_k
-    s2 = (sr * cos_i) ** 2 + (r * sig_b) ** 2 * max(0.0, 1.0 - cos_i * cos_i)
+    sr = noise.sig0 + noise.sig_k * r
+    ref = noise.sig0 + noise.sig_k
+    s2 = (sr * cos_i) ** 2 + (r * noise.sig_b) ** 2 * max(0.0, 1.0 - cos_i * cos_i)
     if s2 <= ref * ref:
         return 1.0
     return ref * ref / s2
 
 
 @_jit
-def seg_derive(sf: Any, k: int) -> None:
+def seg_derive(sf: FloatArray, k: int) -> None:
     """Line (total least squares of the weighted scatter), end points and RMS of row k."""
     sxx, sxy, syy = sf[k, F_S], sf[k, F_S + 1], sf[k, F_S + 2]
     a = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
@@ -155,8 +185,9 @@ def seg_derive(sf: Any, k: int) -> None:
 
 
 @_jit
-def seg_add(sf: Any, si: Any, k: int, qx: float, qy: float, w: float, stamp: int) -> bool:
+def seg_add(rows: Rows, k: int, qx: float, qy: float, w: float, stamp: int) -> bool:
     """Add a supporting point to row k (weighted Welford update); True if an end moved."""
+    sf, si = rows
     dx, dy = sf[k, F_N + 1], -sf[k, F_N]  # direction
     mx, my = sf[k, F_M], sf[k, F_M + 1]
     t = (qx - mx) * dx + (qy - my) * dy
@@ -184,7 +215,7 @@ def seg_add(sf: Any, si: Any, k: int, qx: float, qy: float, w: float, stamp: int
 
 
 @_jit
-def _mergeable(sf: Any, a: int, b: int, sin_tol: float, dist_tol: float, gap: float) -> bool:
+def _mergeable(sf: FloatArray, a: int, b: int, sin_tol: float, dist_tol: float, gap: float) -> bool:
     """Collinear within the angle, the shorter's ends within dist_tol of the longer's line,
     and their extents overlapping or apart by at most ``gap`` along it."""
     la = math.hypot(sf[a, F_X + 2] - sf[a, F_X], sf[a, F_X + 3] - sf[a, F_X + 1])
@@ -206,8 +237,9 @@ def _mergeable(sf: Any, a: int, b: int, sin_tol: float, dist_tol: float, gap: fl
 
 
 @_jit
-def _merge(sf: Any, si: Any, a: int, b: int) -> None:
+def _merge(rows: Rows, a: int, b: int) -> None:
     """Merge row b into row a (Chan et al.'s pooled scatter); b dies."""
+    sf, si = rows
     ends = (
         (sf[a, F_LO], sf[a, F_LO + 1]),
         (sf[a, F_HI], sf[a, F_HI + 1]),
@@ -245,9 +277,10 @@ def _merge(sf: Any, si: Any, a: int, b: int) -> None:
 
 @_jit
 def merge_around(
-    sf: Any, si: Any, n_seg: int, k: int, sin_tol: float, dist_tol: float, gap: float
+    rows: Rows, n_seg: int, k: int, sin_tol: float, dist_tol: float, gap: float
 ) -> int:
     """Merge row k with every row it is mergeable with, repeatedly; return k's final row."""
+    sf, si = rows
     again = True
     while again:
         again = False
@@ -256,7 +289,7 @@ def merge_around(
                 continue
             if _mergeable(sf, k, j, sin_tol, dist_tol, gap):
                 a, b = min(j, k), max(j, k)
-                _merge(sf, si, a, b)
+                _merge(rows, a, b)
                 k = a
                 again = True
                 break
@@ -264,25 +297,24 @@ def merge_around(
 
 
 @_jit
+def outside_box(
+    px: float, py: float, x1: float, y1: float, x2: float, y2: float, margin: float
+) -> bool:
+    """Whether (px, py) lies outside the box of the segment (x1, y1)-(x2, y2) grown by
+    ``margin``: then no point of the segment is within ``margin`` of it."""
+    return (
+        px < min(x1, x2) - margin
+        or px > max(x1, x2) + margin
+        or py < min(y1, y2) - margin
+        or py > max(y1, y2) + margin
+    )
+
+
+@_jit
 def assign_echo(
-    px: float,
-    py: float,
-    ox: float,
-    oy: float,
-    r: float,
-    bx: float,
-    by: float,
-    sf: Any,
-    si: Any,
-    n_seg: int,
-    tol: float,
-    gap: float,
-    cos_b: float,
-    sin_b: float,
-    cos_inc: float,
-    hint: int,
+    e: Echo, rows: Rows, n_seg: int, tol: float, gap: float, cone: Cone, hint: int
 ) -> tuple[int, float, float, float]:
-    """The live segment that best explains an echo, or -1.
+    """The live segment that best explains echo e, or -1.
 
     An echo is explained by a segment when its reflection point lies within ``tol`` of the
     segment's line and projects on the segment or at most ``gap`` beyond an end (so a
@@ -291,7 +323,9 @@ def assign_echo(
     first and kept without a search when its residual is at most half the tolerance, as
     consecutive echoes of a scan mostly lie on one wall. Returns ``(row, qx, qy, cos_i)``.
     """
-    margin = tol + gap + r * sin_b
+    sf, si = rows
+    px, py = e.px, e.py
+    margin = tol + gap + e.r * cone.sin_b
     best = -1
     best_r = math.inf
     bqx = bqy = bci = 0.0
@@ -300,15 +334,10 @@ def assign_echo(
         if k < 0 or k >= n_seg or si[k, I_ALIVE] == 0 or (kk >= 0 and k == hint):
             continue
         x1, y1, x2, y2 = sf[k, F_X], sf[k, F_X + 1], sf[k, F_X + 2], sf[k, F_X + 3]
-        if (
-            px < min(x1, x2) - margin
-            or px > max(x1, x2) + margin
-            or py < min(y1, y2) - margin
-            or py > max(y1, y2) + margin
-        ):
+        if outside_box(px, py, x1, y1, x2, y2, margin):
             continue
         nx, ny, c = sf[k, F_N], sf[k, F_N + 1], sf[k, F_C]
-        qx, qy, ci, ok = reflect(px, py, ox, oy, r, bx, by, nx, ny, c, cos_b, sin_b, cos_inc)
+        qx, qy, ci, ok = reflect(e, nx, ny, c, cone)
         if not ok:
             continue
         res = abs(nx * qx + ny * qy - c)

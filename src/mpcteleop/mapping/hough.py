@@ -131,6 +131,16 @@ class HoughState:
             enext=np.zeros(_ENTRIES0, np.int64),
         )
 
+    def cells(self) -> _k.Cells:
+        """The accumulator's arrays, as the kernels take them."""
+        return _k.Cells(self.cnt, self.cint, self.cf, self.ready)
+
+    def stack(self) -> _g.Stack:
+        """The stack and its grid, as the kernels take them (the arrays of now: they are
+        replaced when they grow)."""
+        return _g.Stack(self.segs, self.skeys, self.cnt, self.gkeys, self.ghead, self.eseg,
+                        self.enext)  # fmt: skip
+
     def nbytes(self) -> int:
         """Bytes held by the state arrays."""
         return sum(int(getattr(self, f).nbytes) for f in self.__slots__)
@@ -161,9 +171,7 @@ class HoughMapper:
     """
 
     __slots__ = (
-        "_cos_t",
-        "_inv_res",
-        "_sin_t",
+        "_settings",
         "clear_explained",
         "grid_cell_m",
         "max_cells",
@@ -195,9 +203,12 @@ class HoughMapper:
         self.clear_explained = bool(clear_explained)
         self.n_theta = n_theta
         theta = np.arange(n_theta) * (math.pi / n_theta)
-        self._cos_t = np.cos(theta)
-        self._sin_t = np.sin(theta)
-        self._inv_res = 1.0 / params.res_rho_m
+        self._settings = _k.HoughSettings(
+            cos_t=np.cos(theta), sin_t=np.sin(theta), inv_res_rho=1.0 / params.res_rho_m,
+            lthr2=float(params.l_thr_m) ** 2, tol=float(params.membership_tol_m),
+            cell_m=self.grid_cell_m, n_thr=int(params.n_thr), max_live=max_cells,
+            clear_explained=self.clear_explained,
+        )  # fmt: skip
         table = 1 << (2 * max_cells - 1).bit_length()  # load factor at most 1/2
         self.state = HoughState.empty(table)
 
@@ -279,12 +290,7 @@ class HoughMapper:
         before = self.n_segments
         i = 0
         while True:
-            i, status = _k.process_points(
-                p, i, self._cos_t, self._sin_t, self._inv_res,
-                self.params.l_thr_m**2, self.params.membership_tol_m, self.grid_cell_m,
-                self.params.n_thr, self.max_cells, self.clear_explained, s.cnt, s.cint, s.cf,
-                s.ready, s.segs, s.skeys, s.gkeys, s.ghead, s.eseg, s.enext,
-            )  # fmt: skip
+            i, status = _k.process_points(p, i, self._settings, s.cells(), s.stack())
             if s.cnt[_g.C_INDEXED] < s.cnt[_g.C_SEGS]:
                 self._index_pending()
             if status == _k.DONE:
@@ -300,8 +306,7 @@ class HoughMapper:
         s = self.state
         horizon = self.max_cells // (4 * self.n_theta)  # so the survivors fill <= 1/4
         keep_after = int(s.cnt[_g.C_CLOCK]) - horizon
-        _k.rebuild_cells(keep_after, self.params.n_thr, self.n_theta, s.cnt, s.cint, s.cf,
-                         s.ready)  # fmt: skip
+        _k.rebuild_cells(keep_after, self.params.n_thr, self.n_theta, s.cells())
 
     def _grow_stack(self) -> None:
         s = self.state
@@ -313,8 +318,7 @@ class HoughMapper:
         """Put the segments the kernel could not index into the grid, growing it as needed."""
         s = self.state
         tol = self.params.membership_tol_m
-        while not _g.register_pending(s.segs, tol, self.grid_cell_m, s.cnt, s.gkeys, s.ghead,
-                                      s.eseg, s.enext):  # fmt: skip
+        while not _g.register_pending(s.stack(), tol, self.grid_cell_m):
             # Rebuild the grid twice as large and index the whole stack again.
             s.gkeys = np.full(2 * s.gkeys.shape[0], _g.EMPTY, np.int64)
             s.ghead = np.full(s.gkeys.shape[0], -1, np.int64)

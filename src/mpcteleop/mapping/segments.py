@@ -73,7 +73,7 @@ class SegmentExtractor:
         simulated sonar; 90 accepts any surface facing the sensor)
     """
 
-    __slots__ = ("_cos_t", "_fp", "_ip", "_sin_t", "be", "bi", "cnt", "params", "sf", "si")
+    __slots__ = ("_settings", "be", "bi", "cnt", "params", "sf", "si")
 
     def __init__(
         self, params: MapperParams, *, beam_width_deg: float = 0.0, max_incidence_deg: float = 90.0
@@ -89,21 +89,17 @@ class SegmentExtractor:
             raise ConfigError(f"max_incidence_deg must be in (0, 90], got {max_incidence_deg!r}")
         self.params = params
         theta = np.arange(n_theta) * (math.pi / n_theta)
-        self._cos_t, self._sin_t = np.cos(theta), np.sin(theta)
         half = math.radians(beam_width_deg) / 2.0
-        fp = np.zeros(_d.NP)
-        fp[_d.P_TOL] = params.fit_tol_m
-        fp[_d.P_GAP] = params.max_gap_m
-        fp[_d.P_WIN] = params.seed_window_m
-        fp[_d.P_SIN_MERGE] = math.sin(math.radians(params.merge_angle_deg))
-        fp[_d.P_MERGE_DIST] = params.merge_dist_m
-        fp[_d.P_COS_B], fp[_d.P_SIN_B] = math.cos(half), math.sin(half)
-        fp[_d.P_COS_INC] = math.cos(math.radians(max_incidence_deg))
-        fp[_d.P_SIG0] = params.range_std_m
-        fp[_d.P_SIGK] = params.range_std_per_m
-        fp[_d.P_SIGB] = math.radians(params.bearing_std_deg)
-        self._fp = fp
-        self._ip = np.array([params.n_thr, _KMAX], np.int64)
+        self._settings = _d.DetectSettings(
+            tol=float(params.fit_tol_m), gap=float(params.max_gap_m),
+            win=float(params.seed_window_m),
+            sin_merge=math.sin(math.radians(params.merge_angle_deg)),
+            merge_dist=float(params.merge_dist_m),
+            cone=_k.Cone(math.cos(half), math.sin(half), math.cos(math.radians(max_incidence_deg))),
+            noise=_k.RangeNoise(float(params.range_std_m), float(params.range_std_per_m),
+                                math.radians(params.bearing_std_deg)),
+            n_thr=int(params.n_thr), kmax=_KMAX, cos_t=np.cos(theta), sin_t=np.sin(theta),
+        )  # fmt: skip
         self.reset()
 
     # ----------------------------------------------------------------- queries
@@ -160,7 +156,7 @@ class SegmentExtractor:
         """Compile (or load) every kernel of the updates, on a scratch extractor of the same
         settings: echoes with origins along a wall, then bare points, and a row compaction."""
         scratch = SegmentExtractor(self.params)
-        scratch._fp = self._fp  # the same beam cone
+        scratch._settings = self._settings  # the same beam cone
         wall = np.column_stack((np.linspace(-1.0, 1.0, 40), np.full(40, 1.0)))
         scratch.add_points(wall, wall - np.array([0.0, 1.0]))
         scratch.add_points(wall + np.array([0.0, 1.0]))
@@ -204,19 +200,8 @@ class SegmentExtractor:
         before = self.n_segments
         i = 0
         while True:
-            i, status = _d.process_echoes(
-                E,
-                i,
-                self._fp,
-                self._ip,
-                self._cos_t,
-                self._sin_t,
-                self.cnt,
-                self.sf,
-                self.si,
-                self.be,
-                self.bi,
-            )
+            rows, buf = _k.Rows(self.sf, self.si), _d.Buffer(self.be, self.bi)
+            i, status = _d.process_echoes(E, i, self._settings, self.cnt, rows, buf)
             if status == _d.DONE:
                 break
             self._make_rows()
