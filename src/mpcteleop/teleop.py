@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -15,11 +16,23 @@ from ._jit import jit
 from .geometry import FloatArray
 from .params import TeleopParams
 
-# The controller's gains as one (5, 3) array, rows the diagonals of a, Lambda, k_p, Omega,
-# Sigma, and the force gains k_h, k_f: one array crosses into compiled code faster than many.
-Gains = FloatArray
+
+class Gains(NamedTuple):
+    """The controller's diagonal gains of (3.13), (3.14), each (3,) over (x, y, theta).
+
+    a : the admittance [(m/s)/N, (m/s)/N, (rad/s)/(N m)]; lam : Lambda, the position gain
+    [1/s]; kp : k_p, the position scaling; omega : Omega; sigma : Sigma (Table 6.1)
+    """
+
+    a: FloatArray
+    lam: FloatArray
+    kp: FloatArray
+    omega: FloatArray
+    sigma: FloatArray
+
 
 __all__ = [
+    "Gains",
     "Projections",
     "TeleopController",
     "TeleopOutput",
@@ -234,7 +247,7 @@ def slave_velocity_command(
     + (I - Omega)((I - Sigma) X~_s + Sigma k_p X~_m)``, where f_m, f_s are the filtered
     forces and ``xd_m_f``, ``xd_s_f`` the filtered velocities.
     """
-    a, lam, kp, om, sg = gains[0], gains[1], gains[2], gains[3], gains[4]
+    a, lam, kp, om, sg = gains.a, gains.lam, gains.kp, gains.omega, gains.sigma
     return np.asarray(
         a * (k_h * f_m + k_f * f_s)
         + lam * (kp * x_m - x_s)
@@ -264,7 +277,7 @@ def master_velocity_command(
     + k_p^-1 P_nxx [(I - 2 Sigma)(I - Omega)(k_p X~_m - X~_s) + 2 Lambda e]
     + k_p^-1 P_uxc c_d`` with ``e = X_s - k_p X_m`` and ``P_nxx = I - P_uxx`` (3.17).
     """
-    a, lam, kp, om, sg = gains[0], gains[1], gains[2], gains[3], gains[4]
+    a, lam, kp, om, sg = gains.a, gains.lam, gains.kp, gains.omega, gains.sigma
     e = x_s - kp * x_m
     tele = (
         a * (k_h * f_m + k_f * f_s)
@@ -312,7 +325,7 @@ def controller_tick(
         gains, k_h, 0.0, uxx, uxc, new[2], zero, x_m, x_s, new[0], new[1], c_d
     )
     qd_s_des = _matmul(pinv, np.concatenate((xd_s_des, c_d)).reshape(-1, 1))[:, 0]
-    f_c = felt_force(gains[0], J, J, w_x, w_c, pinv, c_d)
+    f_c = felt_force(gains.a, J, J, w_x, w_c, pinv, c_d)
     filt_out[:, :] = new
     out[0:3] = xd_m_des
     out[3:5] = qd_s_des
@@ -353,8 +366,11 @@ def operator_force_for_command(p: TeleopParams, theta: float, qd: FloatArray) ->
 
 
 def teleop_gains(p: TeleopParams) -> Gains:
-    """The controller's diagonal gains as a (5, 3) array: a, Lambda, k_p, Omega, Sigma."""
-    return np.array([p.admittance, p.position_gain_1_s, p.scaling, p.omega, p.sigma], dtype=float)
+    """The controller's diagonal gains of the parameters (Table 6.1)."""
+    return Gains(
+        *(np.array(v, dtype=float) for v in (p.admittance, p.position_gain_1_s, p.scaling,
+                                             p.omega, p.sigma))
+    )  # fmt: skip
 
 
 def pantograph_jacobian(

@@ -25,7 +25,7 @@ from ..geometry import FloatArray
 from ..master import Master, handle_tick
 from ..params import SystemParams
 from ..robot import Robot, drive_tick
-from ..teleop import TeleopController, controller_tick
+from ..teleop import Gains, TeleopController, controller_tick
 from .hand import LAW_GIVEN, LAW_INDEXING, HandLaw, law_force
 from .watchdog import Hold, guard_hand
 
@@ -66,7 +66,7 @@ class PlantParams(NamedTuple):
     """The constants of the plant ticks, taken from the blocks once per run."""
 
     dt: float
-    gains: FloatArray  # (5, 3) the controller's a, Lambda, k_p, Omega, Sigma
+    gains: Gains  # the controller's a, Lambda, k_p, Omega, Sigma
     k_h: float
     w_x: float
     w_c: float
