@@ -210,9 +210,11 @@ class MpcAssistance:
 
     def observe(self, obs: Observation) -> Observation:
         """The observation with the unseen sector's virtual obstacles added (E21, E30)."""
+        return self._observe_at(obs, self.rear_centre(obs.x_s))
+
+    def _observe_at(self, obs: Observation, centre: FloatArray) -> Observation:
         if self.mpc.unseen != "occupied":
             return obs
-        centre = self.rear_centre(obs.x_s)
         virtual = place(self._unseen, np.array([centre[0], centre[1], float(obs.x_s[2])]))
         if self._kind == "points":
             return replace(obs, points=np.vstack([np.reshape(obs.points, (-1, 2)), virtual]))
@@ -221,8 +223,8 @@ class MpcAssistance:
     def step(self, obs: Observation) -> AssistCommand:
         """Solve at the observation and return the first move (4.25); see the module notes."""
         t0 = time.perf_counter()
-        problem = build_problem(self.observe(obs), self.model, self.mpc, self._kind)
         self._rear = self.rear_centre(obs.x_s)
+        problem = build_problem(self._observe_at(obs, self._rear), self.model, self.mpc, self._kind)
         starts = self.starts(problem, obs.t_s)
         result = self.solve(problem, starts)
         status, z, states = result.status, result.z, result.states
@@ -246,8 +248,8 @@ class MpcAssistance:
         """The command of a step whose solve is reported failed (an injected solver fault):
         the fallback of ``mpc.fallback`` without the solver's own plan."""
         t0 = time.perf_counter()
-        problem = build_problem(self.observe(obs), self.model, self.mpc, self._kind)
         self._rear = self.rear_centre(obs.x_s)
+        problem = build_problem(self._observe_at(obs, self._rear), self.model, self.mpc, self._kind)
         starts = self.starts(problem, obs.t_s)
         z = self._fallback_plan(problem, starts, None)
         self._plan = None
