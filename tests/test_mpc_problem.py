@@ -163,3 +163,21 @@ def test_shift_plan_and_first_command() -> None:
     pr = mp.build_problem(obs, MODEL, MpcParams(), "points")
     cd, _poses = mp.commands(pr, z)
     assert np.allclose(mp.first_command(pr, z), cd[0])
+
+
+def test_problems_take_their_parameters_fresh_or_shared(rng: np.random.Generator) -> None:
+    """The parameter-only parts are shared between problems of one parameter set, and
+    parameters given as lists (not hashable, so not shared) build the same problem."""
+    obs = _observation(rng)
+    mpc = MpcParams(step_weights=(1.0, 2.0, 3.0, 4.0, 5.0), force_weight=(1.0, 2.0, 30.0))
+    listed = MpcParams(step_weights=[1.0, 2.0, 3.0, 4.0, 5.0], force_weight=(1.0, 2.0, 30.0))  # type: ignore[arg-type]
+    a, b = mp.build_problem(obs, MODEL, mpc, "points"), mp.build_problem(obs, MODEL, mpc, "points")
+    c = mp.build_problem(obs, MODEL, listed, "points")
+    assert a.w is b.w and a.prm is b.prm
+    np.testing.assert_array_equal(c.w, [1.0, 2.0, 3.0, 4.0, 5.0])
+    np.testing.assert_array_equal(c.Q, [1.0, 2.0, 30.0])
+    for field in ("x0", "f_hat", "f_con", "obstacles", "obstacle_d0", "F"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(c, field))
+    assert c.prm == a.prm
+    segs = mp.build_problem(obs, MODEL, mpc, "segments")
+    assert segs.prm.segments and not a.prm.segments and segs.n_obstacles == 10
