@@ -101,6 +101,32 @@ def test_culling_far_obstacles_changes_nothing(rng: np.random.Generator) -> None
     assert np.array_equal(solve_sqp(pr, z0).z, solve_sqp(pr_far, z0).z)
 
 
+@pytest.mark.parametrize("kind", ["points", "segments"])
+def test_extra_obstacles_are_as_if_the_observation_held_them(
+    kind: Literal["points", "segments"], rng: np.random.Generator
+) -> None:
+    """The unseen sector's obstacles (E21) join after the observed ones: the same culled
+    set, order (ties by distance in row order: a stable sort), d0 and count."""
+    obs = _observation(rng)
+    cols = 2 if kind == "points" else 4
+    own = np.asarray(obs.points if kind == "points" else obs.segments)
+    assert np.array_equal(obs.x_s[:2], [0.0, 0.0])
+    mirrors = -own[:8]  # the same distance to the robot at the origin, bit for bit: ties
+    extra = np.vstack([rng.uniform(-1.5, 1.5, (6, cols)), mirrors])
+    field = "points" if kind == "points" else "segments"
+    held = replace(obs, **{field: np.vstack([own, extra])})
+    a = mp.build_problem(held, MODEL, MpcParams(), kind)
+    b = mp.build_problem(obs, MODEL, MpcParams(), kind, extra=extra)
+    assert a.n_obstacles == b.n_obstacles == own.shape[0] + extra.shape[0]
+    assert np.array_equal(a.obstacles, b.obstacles) and np.array_equal(a.obstacle_d0, b.obstacle_d0)
+    assert np.all(np.diff(b.obstacle_d0) >= 0.0)
+    rows = [tuple(r) for r in b.obstacles]
+    pairs = [(rows.index(tuple(o)), rows.index(tuple(m)))
+             for o, m in zip(own, mirrors, strict=False) if tuple(m) in rows]  # fmt: skip
+    assert len(pairs) >= 6
+    assert all(j == i + 1 for i, j in pairs)  # each observed row first, its tie right after
+
+
 def test_culling_radius_is_exact(rng: np.random.Generator) -> None:
     """An obstacle just inside the reach is kept, just outside dropped; inside it could bind."""
     obs = _observation(rng)

@@ -93,6 +93,7 @@ COMPILED_MODULES: tuple[str, ...] = (
     "avoidance.mpc.forecast",
     "avoidance.mpc._data",
     "avoidance.mpc._collision",
+    "avoidance.mpc.unseen",
     "avoidance.mpc._kernels",
     "avoidance.mpc._qp",
     "avoidance.mpc.sqp",

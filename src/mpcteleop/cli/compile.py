@@ -1,7 +1,8 @@
 """``mpcteleop compile``: compile (or load) every kernel into the compiled-code cache.
 
-Runs a short simulation with each assistance method: the loop's warm-ups compile every kernel
-a run calls, for the argument types it calls them with. Run it after installing, or when
+Runs a short simulation with each assistance method under each preset (a kernel may serve
+one preset's options only): the loop's warm-ups compile every kernel a run calls, for the
+argument types it calls them with. Run it after installing, or when
 building a read-only image or root file system with ``MPCTELEOP_NUMBA_CACHE`` pointing into
 it: later runs then only load machine code, even from a read-only folder. Prints the cache
 folder and the time taken. Exit status 0, or 2 when the cache folder cannot be written.
@@ -57,25 +58,27 @@ def writable_cache() -> CacheInfo:
 
 
 def compile_all(progress: Callable[[str], None] | None = None) -> CompileReport:
-    """Compile (or load) every kernel: one short run of each assistance method.
+    """Compile (or load) every kernel: one short run of each assistance method under each
+    preset.
 
     Parameters
     ----------
-    progress : called with each method's name before its run
+    progress : called with each run's method and preset (``"mpc-lines@thesis"``) before it
     """
     from ..avoidance.registry import ASSISTS
-    from ..config import preset
+    from ..config import PRESETS, preset
     from ..sim.session import RunSpec, simulate
 
     info = writable_cache()
-    params = preset("thesis")
     t0 = time.perf_counter()
     with event.install_recorder("numba:compile") as recorder:
-        for name in sorted(ASSISTS):
-            if progress is not None:
-                progress(name)
-            spec = RunSpec(scenario=_SCENARIO, assist=name, duration_s=_DURATION_S)
-            simulate(spec, params)
+        for preset_name in PRESETS:
+            params = preset(preset_name)
+            for name in sorted(ASSISTS):
+                if progress is not None:
+                    progress(f"{name}@{preset_name}")
+                spec = RunSpec(scenario=_SCENARIO, assist=name, duration_s=_DURATION_S)
+                simulate(spec, params)
     compiled = sum(1 for _, ev in recorder.buffer if ev.is_start and _ours(ev.data))
     return CompileReport(cache=info, compiled=compiled, seconds=time.perf_counter() - t0)
 

@@ -153,3 +153,25 @@ def _cull_kernel(
             keep[n], dist[n] = j, d
             n += 1
     return n
+
+
+@jit
+def _cull_sorted(
+    o: FloatArray, extra: FloatArray, is_points: bool, cx: float, cy: float, reach: float
+) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+    """The rows of o, then of extra, within reach of (cx, cy) (:func:`_cull_kernel`), sorted
+    by that distance, ties in row order (a stable sort); returns (obstacles, distances)."""
+    cols, m = o.shape[1], o.shape[0]
+    both = np.empty((m + extra.shape[0], cols))
+    for j in range(both.shape[0]):
+        for c in range(cols):
+            both[j, c] = o[j, c] if j < m else extra[j - m, c]
+    keep, dist = np.empty(both.shape[0], np.int64), np.empty(both.shape[0])
+    n = _cull_kernel(both, is_points, cx, cy, reach, keep, dist)
+    order = np.argsort(dist[:n], kind="mergesort")
+    culled, d0 = np.empty((n, cols)), np.empty(n)
+    for r in range(n):
+        d0[r] = dist[order[r]]
+        for c in range(cols):
+            culled[r, c] = both[keep[order[r]], c]
+    return culled, d0

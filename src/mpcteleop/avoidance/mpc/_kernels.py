@@ -140,7 +140,7 @@ def _cost(
             if a < 2:
                 grad[2 * i + a] += w[i] * ga
             else:
-                for q2 in range(n):
+                for q2 in range(2 * i):  # theta_i depends on the steps before i only
                     grad[q2] += w[i] * ga * jac[i, 2, q2]
             for b in range(3):
                 acc = 0.0

@@ -52,7 +52,6 @@ from .problem import (
     first_command,
     nearest_point,
     obstacle_distances,
-    shift_plan,
     start_plans,
     violations,
 )
@@ -168,15 +167,19 @@ class MpcAssistance:
         last step repeated or braking when about T_s has passed (the thesis's rate), or as it
         is when the plan is solved again within half a step (a faster solve rate). The
         solver starts from the one of lowest merit."""
-        free, brake = start_plans(problem)
-        rows = [free, brake]
-        if self._plan is not None and self._plan.shape == free.shape:
-            elapsed = self.mpc.step_s if t_s is None else t_s - self._plan_t
-            if elapsed >= 0.5 * self.mpc.step_s:
-                rows += [shift_plan(self._plan), shift_plan(self._plan, brake[-2:])]
-            else:
-                rows += [self._plan]
-        return np.vstack(rows)
+        n = 2 * problem.k
+        plan = self._plan if self._plan is not None and self._plan.shape == (n,) else None
+        shifted = plan is not None and (
+            t_s is None or t_s - self._plan_t >= 0.5 * self.mpc.step_s
+        )  # fmt: skip
+        rows = np.empty((2 if plan is None else 4 if shifted else 3, n))
+        start_plans(problem, out=rows)
+        if plan is not None and shifted:  # shift_plan's two plans, written in place
+            rows[2:, :-2] = plan[2:]
+            rows[2, -2:], rows[3, -2:] = plan[-2:], rows[1, -2:]
+        elif plan is not None:
+            rows[2] = plan
+        return rows
 
     def solve(self, problem: MpcProblem, starts: FloatArray) -> SolveResult:
         """Run the configured solver on a problem from the candidate starts."""
@@ -213,18 +216,29 @@ class MpcAssistance:
         return self._observe_at(obs, self.rear_centre(obs.x_s))
 
     def _observe_at(self, obs: Observation, centre: FloatArray) -> Observation:
-        if self.mpc.unseen != "occupied":
+        virtual = self._virtual(obs, centre)
+        if virtual is None:
             return obs
-        virtual = place(self._unseen, np.array([centre[0], centre[1], float(obs.x_s[2])]))
         if self._kind == "points":
             return replace(obs, points=np.vstack([np.reshape(obs.points, (-1, 2)), virtual]))
         return replace(obs, segments=np.vstack([np.reshape(obs.segments, (-1, 4)), virtual]))
 
+    def _virtual(self, obs: Observation, centre: FloatArray) -> FloatArray | None:
+        """The unseen sector's obstacles about ``centre`` (E21), None unless it is occupied."""
+        if self.mpc.unseen != "occupied":
+            return None
+        return place(self._unseen, np.array([centre[0], centre[1], float(obs.x_s[2])]))
+
+    def _problem(self, obs: Observation) -> MpcProblem:
+        """The problem of a solve at obs, the unseen arc placed (E21, E30)."""
+        self._rear = self.rear_centre(obs.x_s)
+        virtual = self._virtual(obs, self._rear)
+        return build_problem(obs, self.model, self.mpc, self._kind, extra=virtual)
+
     def step(self, obs: Observation) -> AssistCommand:
         """Solve at the observation and return the first move (4.25); see the module notes."""
         t0 = time.perf_counter()
-        self._rear = self.rear_centre(obs.x_s)
-        problem = build_problem(self._observe_at(obs, self._rear), self.model, self.mpc, self._kind)
+        problem = self._problem(obs)
         starts = self.starts(problem, obs.t_s)
         result = self.solve(problem, starts)
         status, z, states = result.status, result.z, result.states
@@ -248,8 +262,7 @@ class MpcAssistance:
         """The command of a step whose solve is reported failed (an injected solver fault):
         the fallback of ``mpc.fallback`` without the solver's own plan."""
         t0 = time.perf_counter()
-        self._rear = self.rear_centre(obs.x_s)
-        problem = build_problem(self._observe_at(obs, self._rear), self.model, self.mpc, self._kind)
+        problem = self._problem(obs)
         starts = self.starts(problem, obs.t_s)
         z = self._fallback_plan(problem, starts, None)
         self._plan = None

@@ -313,7 +313,7 @@ def _rollout_kernel(
             for j in range(6):
                 acc += dAds[i, r, j] * states[i, j] + dBds[i, r, j] * U[j] + Bd[r, j] * dU[j]
             w[r] = acc
-        for q in range(2 * k):
+        for q in range(2 * i):  # causality: d X_i / d z_q = 0 for q >= 2i (jac is zeroed)
             dth = jac[i, 2, q]
             for r in range(6):
                 acc = w[r] * dth

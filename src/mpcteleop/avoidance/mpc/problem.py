@@ -29,7 +29,7 @@ import numpy as np
 from ...geometry import FloatArray, point_segment_distance, robot_to_world, segment_projection
 from ...params import MpcParams
 from ..base import Observation
-from ._collision import _collision, _cull_kernel
+from ._collision import _collision, _cull_sorted
 from ._data import (
     IntArray,
     ModelArrays,
@@ -145,19 +145,20 @@ def reach_radius(model: ClosedLoopModel, mpc: MpcParams, x0: FloatArray) -> floa
 
 
 def _cull(
-    obstacles: FloatArray, kind: str, centre: FloatArray, reach: float
-) -> tuple[FloatArray, FloatArray]:
-    """Obstacles within ``reach`` of ``centre``, sorted by that distance; the culling.
+    obstacles: FloatArray, kind: str, centre: FloatArray, reach: float,
+    extra: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+    """Obstacles (then ``extra``) within ``reach`` of ``centre``, sorted by that distance;
+    the culling.
 
     One compiled pass over the map (cheap for 10,000 segments). Returns (obstacles (N, 2|4),
     distances (N,) [m]).
     """
     cols = 2 if kind == "points" else 4
     o = np.ascontiguousarray(np.asarray(obstacles, dtype=float).reshape(-1, cols))
-    keep, dist = np.empty(o.shape[0], np.int64), np.empty(o.shape[0])
-    n = _cull_kernel(o, kind == "points", float(centre[0]), float(centre[1]), reach, keep, dist)
-    order = np.argsort(dist[:n], kind="stable")
-    return np.ascontiguousarray(o[keep[:n][order]]), np.ascontiguousarray(dist[:n][order])
+    e = np.zeros((0, cols)) if extra is None else np.ascontiguousarray(extra, dtype=float)
+    cx, cy = float(centre[0]), float(centre[1])
+    return _cull_sorted(o, e.reshape(-1, cols), kind == "points", cx, cy, reach)
 
 
 def build_problem(
@@ -165,11 +166,14 @@ def build_problem(
     model: ClosedLoopModel,
     mpc: MpcParams,
     obstacles: Literal["points", "segments"],
+    extra: FloatArray | None = None,
 ) -> MpcProblem:
     """Assemble (4.23) (points) or (5.18) (segments) from an observation; E15, E17.
 
     The state is ``[x_s; xd_s]`` of the observation; the forecast (4.7) is bounded as
     :mod:`.forecast` explains (E15); obstacles out of reach are culled (:func:`reach_radius`).
+    ``extra`` : obstacles of the same kind added after the observation's (the unseen
+    sector's, E21), as if the observation held them.
     """
     x0 = np.concatenate([np.asarray(obs.x_s, float), np.asarray(obs.xd_s, float)])
     x0 = np.where(np.isfinite(x0), x0, 0.0)
@@ -180,11 +184,12 @@ def build_problem(
     )  # fmt: skip
     raw = np.asarray(obs.points if obstacles == "points" else obs.segments, dtype=float)
     reach = reach_radius(model, mpc, x0)
-    culled, d0 = _cull(raw, obstacles, x0[:2], reach)
+    culled, d0 = _cull(raw, obstacles, x0[:2], reach, extra)
+    n_extra = 0 if extra is None else np.size(extra) // c.columns
     return MpcProblem(
         model=model, params=mpc, x0=x0, f_hat=f_hat,
         f_con=np.minimum(np.maximum(f_hat, c.force_low), c.F), obstacles=culled,
-        obstacle_d0=d0, kind=obstacles, n_obstacles=raw.size // c.columns, reach_m=reach,
+        obstacle_d0=d0, kind=obstacles, n_obstacles=raw.size // c.columns + n_extra, reach_m=reach,
         prm=c.prm, w=c.w, Q=c.Q, F=c.F,
     )  # fmt: skip
 
@@ -346,12 +351,16 @@ def violations(problem: MpcProblem, z: FloatArray) -> tuple[float, float]:
     return max(col, 0.0), max(float(ev.hard.max()), 0.0)
 
 
-def start_plans(problem: MpcProblem) -> tuple[FloatArray, FloatArray]:
-    """The free-space plan (:func:`free_space_guess`) and the brake (:func:`brake_plan`)."""
+def start_plans(
+    problem: MpcProblem, out: FloatArray | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """The free-space plan (:func:`free_space_guess`) and the brake (:func:`brake_plan`),
+    written into out[0] and out[1] if given (a (c >= 2, 2k) C-ordered array)."""
     mdl, pb = kernel_arrays(problem)
-    zf, zb = np.empty(2 * problem.k), np.empty(2 * problem.k)
-    _starts(mdl, pb, zf, zb)
-    return zf, zb
+    if out is None:
+        out = np.empty((2, 2 * problem.k))
+    _starts(mdl, pb, out[0], out[1])
+    return out[0], out[1]
 
 
 def free_space_guess(problem: MpcProblem) -> FloatArray:

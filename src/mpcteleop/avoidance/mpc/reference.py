@@ -18,9 +18,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ...geometry import FloatArray
-from ..base import Status
 from .problem import Evaluation, MpcProblem, evaluate, objective
-from .sqp import SolveResult
+from .sqp import SolveResult, plan_status
 
 __all__ = ["classify_plan", "solve_slsqp", "start_point"]
 
@@ -150,12 +149,7 @@ def classify_plan(
     col = max(float(ev.clearance_viol.max()), 0.0)
     hard = max(float(ev.hard.max()), 0.0)
     phi = objective(problem, z)
-    if not math.isfinite(phi) or hard > hard_tol:
-        status = Status.FAILED
-    elif col > feas_tol_m:
-        status = Status.SOFT
-    else:
-        status = Status.OK
+    status = plan_status(math.isfinite(phi), col, hard, feas_tol_m, hard_tol)
     return SolveResult(
         z=z,
         status=status,

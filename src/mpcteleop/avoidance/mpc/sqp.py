@@ -52,7 +52,7 @@ from ._kernels import N_HARD, _cost, _hard, _merit, _predict, fill_general
 from ._qp import _clip_block, _dot, _qp_hessian, _qp_two_phase
 from .problem import MpcProblem, kernel_arrays
 
-__all__ = ["SolveResult", "SqpSettings", "solve_sqp"]
+__all__ = ["SolveResult", "SqpSettings", "plan_status", "solve_sqp"]
 
 
 SqpSettings = SolverParams  # the solver's tuning lives with every other parameter
@@ -124,13 +124,13 @@ def _assemble(
             S[f, t] += hb[0, 1]
             S[t, f] += hb[1, 0]
             S[t, t] += hb[1, 1]
-            for e in range(n):
+            for e in range(2 * i):  # theta_i depends on the steps before i only
                 d = jac[i, 2, e]
                 S[f, e] += hb[0, 2] * d
                 S[e, f] += hb[2, 0] * d
                 S[t, e] += hb[1, 2] * d
                 S[e, t] += hb[2, 1] * d
-                for p in range(n):
+                for p in range(2 * i):
                     S[p, e] += hb[2, 2] * jac[i, 2, p] * d
     Hz = np.empty((n, n))
     _qp_hessian(He, Hc, Y, n_act, cfg.hess_floor * wmin, Hz)
@@ -158,13 +158,13 @@ def _assemble(
 def _sqp(
     Z0: FloatArray, mdl: ModelArrays, pb: ProblemArrays, iso: bool, cfg: SqpConfig,
     z: FloatArray, hist: FloatArray, states: FloatArray,
-) -> tuple[int, bool, int, int, float, float, float, float]:  # fmt: skip
+) -> tuple[int, bool, int, int, float, float, float, float, bool]:  # fmt: skip
     """The SQP loop from the best (by the merit) of the starting plans Z0 (c, 2k).
 
     z receives the plan, states (k + 1, 6) its prediction, hist (max_iter, 5) the
     iterations' (merit, predicted decrease, step length, QP iterations, active rows).
     Returns (iterations, converged, QP iterations, rows, merit, cost, collision
-    violation, hard violation).
+    violation, hard violation, plan and merit finite).
     """
     prm, k = pb.prm, pb.f_hat.shape[0]
     n, N, nh = 2 * k, 3 * k + 1, N_HARD * k
@@ -284,19 +284,25 @@ def _sqp(
         col = max(col, maxviol[i])
     for r in range(nh):
         hard = max(hard, hv_t[r])
-    return it, conv, qp_total, nc + k + 1 + nh, phi, cost, col, hard
+    finite = math.isfinite(phi)
+    for p in range(n):
+        finite = finite and math.isfinite(z[p])
+    return it, conv, qp_total, nc + k + 1 + nh, phi, cost, col, hard, finite
 
 
 History = list[tuple[float, float, float, int, int]]
 
 
-def _status(z: FloatArray, phi: float, col: float, hard: float, st: SolverParams) -> Status:
-    """FAILED when the plan z or its merit phi is not finite or the worst hard violation
-    breaks ``hard_tol``; else SOFT when the worst collision violation col [m] breaks
-    ``feas_tol_m``; else OK."""
-    if not (np.all(np.isfinite(z)) and math.isfinite(phi)) or hard > st.hard_tol:
+def plan_status(
+    finite: bool, col: float, hard: float, feas_tol_m: float, hard_tol: float
+) -> Status:
+    """The status of a solve's plan, for every solver: FAILED when the plan or its merit is
+    not ``finite`` or the worst normalised speed/force violation ``hard`` breaks
+    ``hard_tol``; else SOFT when the worst collision violation ``col`` [m] breaks
+    ``feas_tol_m`` (collision slack used, E16); else OK."""
+    if not finite or hard > hard_tol:
         return Status.FAILED
-    return Status.SOFT if col > st.feas_tol_m else Status.OK
+    return Status.SOFT if col > feas_tol_m else Status.OK
 
 
 def solve_sqp(
@@ -327,11 +333,11 @@ def solve_sqp(
     hist = np.zeros((max(st.max_iter, 1), 5))
     Z0 = np.ascontiguousarray(np.atleast_2d(np.asarray(z0, dtype=float)))
     out = _sqp(Z0, mdl, pb, problem.model.isotropic, sqp_config(st, n_sel), z, hist, states)
-    it, conv, qp_total, rows, phi, cost, col, hard = out
+    it, conv, qp_total, rows, phi, cost, col, hard, finite = out
     if history is not None:
         history.extend((h[0], h[1], h[2], int(h[3]), int(h[4])) for h in hist[:it])
     col, hard = max(col, 0.0), max(hard, 0.0)
-    status = _status(z, phi, col, hard, st)
+    status = plan_status(finite, col, hard, st.feas_tol_m, st.hard_tol)
     if status == Status.FAILED:
         z = np.where(np.isfinite(z), z, 0.0)
     return SolveResult(

@@ -23,6 +23,7 @@ import math
 
 import numpy as np
 
+from ..._jit import jit
 from ...geometry import FloatArray
 
 __all__ = ["field_of_view_half_rad", "place", "unseen_obstacles", "unseen_template"]
@@ -85,10 +86,17 @@ def unseen_template(kind: str, distance_m: float, fov_half_rad: float) -> FloatA
 def place(template: FloatArray, pose: FloatArray) -> FloatArray:
     """Robot-frame points (P, 2) or segments (S, 4) moved to ``pose`` (3,) [m, m, rad]."""
     c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
-    xy = template.reshape(-1, 2)
-    # robot_to_world of geometry, inlined: the position is added before the -s term
-    world = np.column_stack([
-        float(pose[0]) + c * xy[:, 0] - s * xy[:, 1],
-        float(pose[1]) + s * xy[:, 0] + c * xy[:, 1],
-    ])  # fmt: skip
-    return world.reshape(template.shape)
+    t = np.ascontiguousarray(template, dtype=float)
+    out = np.empty_like(t)
+    _place_kernel(t.reshape(-1, 2), float(pose[0]), float(pose[1]), c, s, out.reshape(-1, 2))
+    return out
+
+
+@jit
+def _place_kernel(
+    xy: FloatArray, x: float, y: float, c: float, s: float, out: FloatArray
+) -> None:  # fmt: skip
+    """``out = (x, y) + R xy`` row by row (robot_to_world with the position added first)."""
+    for r in range(xy.shape[0]):
+        out[r, 0] = x + c * xy[r, 0] - s * xy[r, 1]
+        out[r, 1] = y + s * xy[r, 0] + c * xy[r, 1]
