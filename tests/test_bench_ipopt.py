@@ -181,7 +181,7 @@ def test_ipopt_is_silent_without_operator_force(
 def test_bench_reports_both_references_and_the_load() -> None:
     """With sqp, ipopt, slsqp: every solver has the speed-up (ratio of p50 times) and cost gap
     against each reference, the historical keys are those against the last named (slsqp), a
-    reference against itself is 1 and 0, and the load and CPU count are recorded."""
+    reference against itself is 1 and 0, and the load, CPU count and CPU probe are recorded."""
     out = run_solver_bench(("seg10",), ("sqp", "ipopt", "slsqp"), n_episodes=1, n_steps=3)
     rows = out["seg10"]
     assert list(rows) == ["sqp", "ipopt", "slsqp"]
@@ -194,6 +194,7 @@ def test_bench_reports_both_references_and_the_load() -> None:
         assert r["cpu_count"] == os.cpu_count()
         for when in ("before", "after"):
             assert all(r[f"load_{m}_{when}"] >= 0.0 for m in ("1m", "5m", "15m"))
+            assert 0.0 < r[f"cpu_probe_ms_{when}"] < 1e4
         if solver != "sqp":
             assert r[f"speedup_vs_{solver}"] == 1.0 and r[f"cost_gap_vs_{solver}"] == 0.0
     assert rows["ipopt"]["success_rate"] == 1.0
@@ -212,7 +213,7 @@ def test_cli_runs_ipopt_and_prints_the_load() -> None:
                "--solvers", "sqp,ipopt,slsqp")  # fmt: skip
     assert out.returncode == 0, out.stderr
     head, *rows = out.stdout.splitlines()
-    assert "x slsqp" in head and "gap ipopt" in head and "load" in head
+    assert "x slsqp" in head and "gap ipopt" in head and "load" in head and "probe ms" in head
     assert [r.split()[1] for r in rows[:3]] == ["sqp", "ipopt", "slsqp"]
     assert f"on {os.cpu_count()} CPUs" in rows[-1]
 

@@ -11,7 +11,7 @@ rays as in (4.15), 1 cm range noise). Statistics per solver and set: p50/p99/max
 success rate (status OK or INACTIVE), cost gap and worst violations against the last solver
 named, and the speed-up over it; the same against each reference that ran (``slsqp``,
 scipy's SLSQP on the project's kernels, and ``ipopt``, CasADi's IPOPT on the problem written
-again symbolically); and the machine load around each solver's run.
+again symbolically); and the machine load and speed around each solver's run.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from ..avoidance.mpc.sqp import SqpSettings
 from ..geometry import FloatArray, point_segment_distance, ray_cast, world_to_robot
 from ..params import MpcParams, SystemParams, TeleopParams
 
-__all__ = ["REFERENCES", "SETS", "make_episodes", "run_solver_bench"]
+__all__ = ["REFERENCES", "SETS", "cpu_probe_ms", "make_episodes", "run_solver_bench"]
 
 SETS: dict[str, tuple[Literal["points", "segments"], int]] = {
     "seg10": ("segments", 10),
@@ -208,7 +208,8 @@ def run_solver_bench(
     the p50 times, both against the last solver named. For each reference R that was run,
     the same four as ``speedup_vs_R``, ``cost_gap_vs_R``, ``cost_gap_p95_vs_R``,
     ``worse_1pct_rate_vs_R``. The machine load around each solver's run:
-    ``load_{1m,5m,15m}_{before,after}`` (``os.getloadavg()``) and ``cpu_count``. IPOPT's
+    ``load_{1m,5m,15m}_{before,after}`` (``os.getloadavg()``), ``cpu_count``, and
+    ``cpu_probe_ms_{before,after}`` (:func:`cpu_probe_ms`). IPOPT's
     CasADi graphs are built before its timed run (one per problem shape).
     """
     p = params or SystemParams()
@@ -222,13 +223,33 @@ def run_solver_bench(
     for name, kind, episodes in jobs:
         runs, loads = {}, {}
         for s in solvers:
-            before = os.getloadavg()
+            before, probe = os.getloadavg(), cpu_probe_ms()
             runs[s] = _run(s, episodes, kind, p.mpc, p.teleop)
-            loads[s] = _load(before, os.getloadavg())
+            loads[s] = _load(before, os.getloadavg()) | {
+                "cpu_probe_ms_before": probe,
+                "cpu_probe_ms_after": cpu_probe_ms(),
+            }
         refs = {"reference": solvers[-1]} | {r: r for r in REFERENCES if r in runs}
         out[name] = {s: _stats(r, {k: runs[v] for k, v in refs.items()}) | loads[s]
                      for s, r in runs.items()}  # fmt: skip
     return out
+
+
+def cpu_probe_ms(n: int = 100_000, repeats: int = 3) -> float:
+    """The best of ``repeats`` timings (ms) of a fixed pure-Python loop of ``n`` steps.
+
+    The load average misses a slow virtual CPU (a shared host can halve a core's speed with
+    no load on this machine), so each solver's figures carry this probe: figures from two
+    runs compare only as far as their probes agree.
+    """
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        acc = 0
+        for i in range(n):
+            acc += i * i % 7
+        best = min(best, time.perf_counter() - t0)
+    return best * 1e3
 
 
 def _load(before: tuple[float, ...], after: tuple[float, ...]) -> dict[str, float]:

@@ -73,7 +73,8 @@ def solver_table(results: dict[str, dict[str, dict[str, float]]]) -> str:
     ``speedup`` and ``gap p50``/``gap p95``/``>1% worse`` are against the last solver named;
     ``x R`` and ``gap R`` the speed-up and median cost gap against each reference R that ran;
     ``load`` the 1-minute load average before and after the solver's run, and the CPU count
-    below the table.
+    below the table; ``probe ms`` the CPU speed probe before and after it (``cpu_probe_ms``:
+    a slower virtual CPU shows as a larger probe).
     """
     from ..bench.solver import REFERENCES
 
@@ -84,7 +85,7 @@ def solver_table(results: dict[str, dict[str, dict[str, float]]]) -> str:
         f" {'speedup':>8} {'gap p50':>9} {'gap p95':>9} {'>1% worse':>9}"
     )
     head += "".join(f" {'x ' + ref:>8} {'gap ' + ref:>10}" for ref in refs)
-    head += f" {'load':>11} {'n':>5}"
+    head += f" {'load':>11} {'probe ms':>11} {'n':>5}"
     rows = [head]
     for name, by_solver in results.items():
         for solver, r in by_solver.items():
@@ -96,12 +97,21 @@ def solver_table(results: dict[str, dict[str, dict[str, float]]]) -> str:
             for ref in refs:
                 x, gap = r.get(f"speedup_vs_{ref}", math.nan), r.get(f"cost_gap_vs_{ref}", math.nan)
                 row += f" {x:8.1f} {gap:10.4f}"
-            load = f"{r.get('load_1m_before', math.nan):.2f}>{r.get('load_1m_after', math.nan):.2f}"
-            rows.append(row + f" {load:>11} {int(r['n']):5d}")
+            load = _before_after(r, "load_1m", ".2f")
+            probe = _before_after(r, "cpu_probe_ms", ".1f")
+            rows.append(row + f" {load:>11} {probe:>11} {int(r['n']):5d}")
     cpus = {int(r["cpu_count"]) for r in rows_all if "cpu_count" in r}
     if cpus:
-        rows.append(f"load: 1-minute load average before>after each run, on {min(cpus)} CPUs")
+        rows.append(
+            f"load: 1-minute load average before>after each run, on {min(cpus)} CPUs;"
+            " probe: a fixed Python loop's best time (ms) before>after, larger on a slower CPU"
+        )
     return "\n".join(rows)
+
+
+def _before_after(r: dict[str, float], key: str, fmt: str) -> str:
+    """``before>after`` of one figure measured around a solver's run (nan when absent)."""
+    return ">".join(format(r.get(f"{key}_{when}", math.nan), fmt) for when in ("before", "after"))
 
 
 def _solvers(text: str) -> list[str]:
