@@ -224,3 +224,18 @@ def test_cli_without_casadi_says_what_to_install() -> None:
     assert out.returncode == 2
     assert "--solvers: ipopt needs casadi (pip install -e '.[bench]')" in out.stderr
     assert "Traceback" not in out.stderr and out.stdout == ""
+
+
+def test_bench_classifies_every_solver_at_the_parameters_tolerances() -> None:
+    """The solver settings come from the parameters (as ``--params`` gives them): with
+    tolerances no finite plan breaks, every solver's plans are all OK, where at the strict
+    thesis tolerances some of SLSQP's are not."""
+    strict = SystemParams()
+    loose = replace(strict, solver=replace(strict.solver, feas_tol_m=10.0, hard_tol=10.0))
+    runs = {
+        name: run_solver_bench(("seg10",), ("sqp", "slsqp"), n_episodes=2, n_steps=4, params=p)
+        for name, p in (("strict", strict), ("loose", loose))
+    }
+    assert runs["strict"]["seg10"]["slsqp"]["success_rate"] < 1.0
+    assert runs["loose"]["seg10"]["slsqp"]["success_rate"] == 1.0
+    assert runs["loose"]["seg10"]["sqp"]["success_rate"] == 1.0

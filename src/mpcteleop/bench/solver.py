@@ -8,7 +8,8 @@ wall, heading toward it (incidence up to 60 deg) at 0.3-1 m/s with the operator 
 Sets: ``seg10`` / ``seg40`` (a room plus clutter), ``seg10k`` (the seg10 room inside a
 10,000-segment map: culling), ``pts240`` (30 sweeps x 8 sonars of the seg10 room, axis
 rays as in (4.15), 1 cm range noise). Statistics per solver and set: p50/p99/max step time,
-success rate (status OK or INACTIVE), cost gap and worst violations against the last solver
+success rate (status OK or INACTIVE, at the status tolerances of the parameters' solver
+settings for every solver), cost gap and worst violations against the last solver
 named, and the speed-up over it; the same against each reference that ran (``slsqp``,
 scipy's SLSQP on the project's kernels, and ``ipopt``, CasADi's IPOPT on the problem written
 again symbolically); and the machine load and speed around each solver's run.
@@ -21,6 +22,7 @@ import math
 import os
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any, Literal
 
 import numpy as np
@@ -29,11 +31,10 @@ from ..avoidance.base import Observation, Status
 from ..avoidance.mpc.assistance import MpcAssistance
 from ..avoidance.mpc.model import build_model, rollout
 from ..avoidance.mpc.problem import build_problem, objective, violations
-from ..avoidance.mpc.sqp import SqpSettings
 from ..geometry import FloatArray, point_segment_distance, ray_cast, world_to_robot
-from ..params import MpcParams, SystemParams, TeleopParams
+from ..params import SystemParams
 
-__all__ = ["REFERENCES", "SETS", "cpu_probe_ms", "make_episodes", "run_solver_bench"]
+__all__ = ["JUDGED_AT", "REFERENCES", "SETS", "cpu_probe_ms", "make_episodes", "run_solver_bench"]
 
 SETS: dict[str, tuple[Literal["points", "segments"], int]] = {
     "seg10": ("segments", 10),
@@ -42,6 +43,7 @@ SETS: dict[str, tuple[Literal["points", "segments"], int]] = {
     "pts240": ("points", 10),
 }
 REFERENCES = ("slsqp", "ipopt")  # the reference solvers, each compared with when run
+JUDGED_AT = (1e-4, 1e-6)  # collision [m] and hard tolerances of every plan's objective
 _SONAR_DEG = np.array([90.0, 50.0, 30.0, 10.0, -10.0, -30.0, -50.0, -90.0])
 Episode = list[Observation]
 
@@ -97,7 +99,7 @@ def make_episodes(
     mpc, teleop = p.mpc, p.teleop
     rng = np.random.default_rng(seed)
     model = build_model(teleop, mpc.step_s)
-    driver = MpcAssistance((mpc, teleop), kind, warmup=False)
+    driver = MpcAssistance((mpc, teleop), kind, settings=p.solver, warmup=False)
     episodes: list[Episode] = []
     for _ in range(n_episodes):
         segs, _d = _room(rng, n_segments)
@@ -144,12 +146,18 @@ def _body(c_d: FloatArray, theta: float) -> FloatArray:
 
 def _run(
     solver: str, episodes: Sequence[Episode], kind: Literal["points", "segments"],
-    mpc: MpcParams, teleop: TeleopParams,
+    p: SystemParams,
 ) -> dict[str, Any]:  # fmt: skip
-    """Walk every episode with one solver; per problem: step time, status, objective, plan."""
+    """Walk every episode with one solver; per problem: step time, status, objective, plan.
+
+    The solver settings are ``p.solver`` (``sqp:N`` caps the iterations at N), whose status
+    tolerances classify every solver's plans; the objective judges them all at the fixed
+    :data:`JUDGED_AT` tolerances, so that a looser status does not lower a cost.
+    """
+    mpc = p.mpc
     name, _, cap = solver.partition(":")
-    settings = SqpSettings(max_iter=int(cap)) if cap else None
-    assist = MpcAssistance((mpc, teleop), kind, name, settings=settings)
+    settings = replace(p.solver, max_iter=int(cap)) if cap else p.solver
+    assist = MpcAssistance((mpc, p.teleop), kind, name, settings=settings)
     for episode in episodes:  # IPOPT: build every graph first, as a CasADi user would
         for obs in episode:
             assist.prepare(obs)
@@ -166,7 +174,7 @@ def _run(
                 plan = assist.plan
                 prob = build_problem(obs, assist.model, mpc, kind)
                 z = plan if plan is not None else np.zeros(2 * mpc.horizon_steps)
-                objs.append(objective(prob, z, 1e-4, 1e-6))  # at the status tolerances
+                objs.append(objective(prob, z, *JUDGED_AT))
                 c, h = violations(prob, z)
                 col.append(c)
                 hard.append(h)
@@ -204,7 +212,7 @@ def run_solver_bench(
     ``{set: {solver: {p50_ms, p99_ms, max_ms, success_rate, speedup_vs_reference, cost_gap,
     cost_gap_p95, worse_1pct_rate, max_collision_violation_m, max_hard_violation, n, ...}}}``;
     cost_gap is the median of ``(J - J_ref) / max(1, |J_ref|)`` with J the penalised
-    objective of each plan at the status tolerances (1e-4 m, 1e-6), speedup the ratio of
+    objective of each plan at :data:`JUDGED_AT` (1e-4 m, 1e-6), speedup the ratio of
     the p50 times, both against the last solver named. For each reference R that was run,
     the same four as ``speedup_vs_R``, ``cost_gap_vs_R``, ``cost_gap_p95_vs_R``,
     ``worse_1pct_rate_vs_R``. The machine load around each solver's run:
@@ -224,7 +232,7 @@ def run_solver_bench(
         runs, loads = {}, {}
         for s in solvers:
             before, probe = os.getloadavg(), cpu_probe_ms()
-            runs[s] = _run(s, episodes, kind, p.mpc, p.teleop)
+            runs[s] = _run(s, episodes, kind, p)
             loads[s] = _load(before, os.getloadavg()) | {
                 "cpu_probe_ms_before": probe,
                 "cpu_probe_ms_after": cpu_probe_ms(),

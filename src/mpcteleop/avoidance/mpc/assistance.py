@@ -99,7 +99,8 @@ class MpcAssistance:
     solver : 'sqp' (production, :func:`.sqp.solve_sqp`), or a reference: 'slsqp'
         (:func:`.reference.solve_slsqp`) or 'ipopt' (:class:`.ipopt_reference.IpoptReference`,
         needs casadi)
-    settings : SQP tuning
+    settings : SQP tuning (default ``params.solver``); its status tolerances also classify
+        the references' plans
     deadline_s : if set, a step slower than this [s] wall time returns the brake (LATE)
     warmup : call :meth:`warmup` at construction, so that numba's first compilation (or
         cache load) does not land in a timed loop
@@ -135,7 +136,12 @@ class MpcAssistance:
         self.obstacles: ObstacleModel = self._kind
         self.mpc, self.teleop, self.solver = mpc, teleop, solver
         self.settings = settings or SqpSettings()
-        self._ipopt = IpoptReference() if solver == "ipopt" else None
+        st = self.settings  # the references classify their plans at the same tolerances
+        self._ipopt = (
+            IpoptReference(feas_tol_m=st.feas_tol_m, hard_tol=st.hard_tol)
+            if solver == "ipopt"
+            else None
+        )
         self.fov_half_rad = fov
         self._unseen = unseen_template(  # moved to each solve's pose by observe()
             self._kind, self.mpc.radius_m + self.mpc.unseen_margin_m, fov
@@ -184,7 +190,8 @@ class MpcAssistance:
     def solve(self, problem: MpcProblem, starts: FloatArray) -> SolveResult:
         """Run the configured solver on a problem from the candidate starts."""
         if self.solver == "slsqp":
-            return solve_slsqp(problem, starts)
+            st = self.settings
+            return solve_slsqp(problem, starts, feas_tol_m=st.feas_tol_m, hard_tol=st.hard_tol)
         if self._ipopt is not None:
             return self._ipopt.solve(problem, starts)
         return solve_sqp(problem, starts, self.settings)
