@@ -276,6 +276,7 @@ def test_bench_function_reports_per_solver_and_set(
         assert stats["cost_gap"] == pytest.approx(np.median(gap), abs=1e-12)
         assert stats["cost_gap_p95"] == pytest.approx(np.percentile(gap, 95), abs=1e-12)
         assert stats["worse_1pct_rate"] == pytest.approx((gap > 0.01).mean())
+        assert stats["better_1pct_rate"] == pytest.approx((gap < -0.01).mean())
     gap = (objs["sqp"] - objs["slsqp"]) / np.maximum(1.0, np.abs(objs["slsqp"]))
     assert np.all(gap != 0.0)  # the plans differ on every problem: a self-gap would show
     assert out["recorded"]["sqp"]["worse_1pct_rate"] == 0.0

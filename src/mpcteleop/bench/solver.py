@@ -210,12 +210,15 @@ def run_solver_bench(
     Returns
     -------
     ``{set: {solver: {p50_ms, p99_ms, max_ms, success_rate, speedup_vs_reference, cost_gap,
-    cost_gap_p95, worse_1pct_rate, max_collision_violation_m, max_hard_violation, n, ...}}}``;
+    cost_gap_p95, worse_1pct_rate, better_1pct_rate, max_collision_violation_m,
+    max_hard_violation, n, ...}}}``;
     cost_gap is the median of ``(J - J_ref) / max(1, |J_ref|)`` with J the penalised
     objective of each plan at :data:`JUDGED_AT` (1e-4 m, 1e-6), speedup the ratio of
     the p50 times, both against the last solver named. For each reference R that was run,
-    the same four as ``speedup_vs_R``, ``cost_gap_vs_R``, ``cost_gap_p95_vs_R``,
-    ``worse_1pct_rate_vs_R``. The machine load around each solver's run:
+    the same five as ``speedup_vs_R``, ``cost_gap_vs_R``, ``cost_gap_p95_vs_R``,
+    ``worse_1pct_rate_vs_R``, ``better_1pct_rate_vs_R`` (the shares of problems where the
+    plan costs over 1 % more, or less, than the reference's: a non-convex problem's solvers
+    can end in different local minima, either way). The machine load around each solver's run:
     ``load_{1m,5m,15m}_{before,after}`` (``os.getloadavg()``), ``cpu_count``, and
     ``cpu_probe_ms_{before,after}`` (:func:`cpu_probe_ms`). IPOPT's
     CasADi graphs are built before its timed run (one per problem shape).
@@ -287,6 +290,7 @@ def _stats(r: dict[str, Any], refs: dict[str, dict[str, Any]]) -> dict[str, floa
                 "cost_gap": float(np.median(gap)),
                 "cost_gap_p95": float(np.percentile(gap, 95)),
                 "worse_1pct_rate": float((gap > 0.01).mean()),
+                "better_1pct_rate": float((gap < -0.01).mean()),
             }
         else:
             out |= {
@@ -294,6 +298,7 @@ def _stats(r: dict[str, Any], refs: dict[str, dict[str, Any]]) -> dict[str, floa
                 f"cost_gap_vs_{label}": float(np.median(gap)),
                 f"cost_gap_p95_vs_{label}": float(np.percentile(gap, 95)),
                 f"worse_1pct_rate_vs_{label}": float((gap > 0.01).mean()),
+                f"better_1pct_rate_vs_{label}": float((gap < -0.01).mean()),
             }
     return out | {
         "max_collision_violation_m": float(r["col"].max()),

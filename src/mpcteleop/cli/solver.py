@@ -70,7 +70,8 @@ def add_bench_solver_parser(subparsers: Any) -> argparse.ArgumentParser:
 def solver_table(results: dict[str, dict[str, dict[str, float]]]) -> str:
     """The results as a fixed-width table.
 
-    ``speedup`` and ``gap p50``/``gap p95``/``>1% worse`` are against the last solver named;
+    ``speedup`` and ``gap p50``/``gap p95``/``>1% worse``/``>1% better`` are against the
+    last solver named;
     ``x R`` and ``gap R`` the speed-up and median cost gap against each reference R that ran;
     ``load`` the 1-minute load average before and after the solver's run, and the CPU count
     below the table; ``probe ms`` the CPU speed probe before and after it (``cpu_probe_ms``:
@@ -82,7 +83,7 @@ def solver_table(results: dict[str, dict[str, dict[str, float]]]) -> str:
     refs = [ref for ref in REFERENCES if any(f"speedup_vs_{ref}" in r for r in rows_all)]
     head = (
         f"{'set':13} {'solver':7} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'success':>8}"
-        f" {'speedup':>8} {'gap p50':>9} {'gap p95':>9} {'>1% worse':>9}"
+        f" {'speedup':>8} {'gap p50':>9} {'gap p95':>9} {'>1% worse':>9} {'>1% better':>10}"
     )
     head += "".join(f" {'x ' + ref:>8} {'gap ' + ref:>10}" for ref in refs)
     head += f" {'load':>11} {'probe ms':>11} {'n':>5}"
@@ -93,6 +94,7 @@ def solver_table(results: dict[str, dict[str, dict[str, float]]]) -> str:
                 f"{name:13} {solver:7} {r['p50_ms']:8.3f} {r['p99_ms']:8.3f} {r['max_ms']:8.3f}"
                 f" {r['success_rate']:8.2f} {r['speedup_vs_reference']:8.1f}"
                 f" {r['cost_gap']:9.4f} {r['cost_gap_p95']:9.4f} {r['worse_1pct_rate']:9.2f}"
+                f" {r['better_1pct_rate']:10.2f}"
             )
             for ref in refs:
                 x, gap = r.get(f"speedup_vs_{ref}", math.nan), r.get(f"cost_gap_vs_{ref}", math.nan)
