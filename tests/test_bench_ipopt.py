@@ -239,3 +239,12 @@ def test_bench_classifies_every_solver_at_the_parameters_tolerances() -> None:
     assert runs["strict"]["seg10"]["slsqp"]["success_rate"] < 1.0
     assert runs["loose"]["seg10"]["slsqp"]["success_rate"] == 1.0
     assert runs["loose"]["seg10"]["sqp"]["success_rate"] == 1.0
+
+
+def test_sqp_all_is_the_multi_start_sqp() -> None:
+    """``sqp-all`` runs the SQP from every candidate start: on first solves (the same starts
+    for both: free space and brake) it is nowhere 1 % costlier than the SQP, which descends
+    from the start of lowest merit, and on some problem over 1 % cheaper."""
+    r = run_solver_bench(("seg10",), ("sqp-all", "sqp"), n_episodes=12, n_steps=1)["seg10"]
+    assert r["sqp-all"]["worse_1pct_rate"] == 0.0
+    assert r["sqp-all"]["better_1pct_rate"] > 0.0

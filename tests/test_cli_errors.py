@@ -131,6 +131,7 @@ def test_corrupt_sweep_manifest_names_the_file(tmp_path: Path) -> None:
         (["--episodes", "0"], ["argument --episodes", "'0'"]),
         (["--seed", "-1"], ["argument --seed", "'-1'"]),
         (["--solvers", "sqp:x,slsqp"], ["--solvers", "'sqp:x'"]),
+        (["--solvers", "sqp-all:0,slsqp"], ["--solvers", "'sqp-all:0'"]),
         (["--sets", "seg11"], ["--sets", "seg11"]),
     ],
 )

@@ -104,6 +104,41 @@ def test_production_matches_or_beats_the_reference(
             assert j_sqp <= j_ref + 0.01 * max(1.0, abs(j_ref))
 
 
+@pytest.mark.parametrize("kind", ["segments", "points"])
+def test_multi_start_keeps_the_best_end_of_every_start(
+    kind: str, episodes: dict[str, list[list[Observation]]]
+) -> None:
+    """With multi_start the SQP runs from each candidate start of the loop (free space, brake,
+    shifted plans) and keeps the end of lowest merit: the plan of the best single-start solve
+    bit for bit, every start's iterations counted; never worse than descending from the
+    start of lowest merit, and better on some problem."""
+    assist = MpcAssistance(PARAMS, kind)
+    captured: list[tuple[mp.MpcProblem, np.ndarray]] = []
+    solve = assist.solve
+
+    def spy(problem: mp.MpcProblem, starts: np.ndarray) -> object:
+        captured.append((problem, starts.copy()))
+        return solve(problem, starts)
+
+    assist.solve = spy  # type: ignore[method-assign]
+    for ep in episodes[kind]:
+        assist.reset()
+        for obs in ep:
+            assist.step(obs)
+    st, multi_st = SqpSettings(), SqpSettings(multi_start=True)
+    gains = []
+    for pr, starts in captured:
+        each = [solve_sqp(pr, row, st) for row in starts]
+        best = min(range(len(each)), key=lambda c: each[c].objective)
+        multi, single = solve_sqp(pr, starts, multi_st), solve_sqp(pr, starts, st)
+        assert multi.objective == each[best].objective
+        assert np.array_equal(multi.z, each[best].z)
+        assert multi.iterations == sum(r.iterations for r in each)
+        assert multi.objective <= single.objective
+        gains.append(single.objective - multi.objective)
+    assert max(gains) > 1e-3
+
+
 def _stuck_observation() -> Observation:
     """The robot 5 cm from a wall (inside r = 0.15 m), pushed into it at 8 N."""
     t = np.linspace(-0.2, 0.0, 21)

@@ -500,6 +500,9 @@ class SolverParams:
     feas_tol_m : collision violation tolerated in an OK plan [m]
     hard_tol : normalised speed/force violation tolerated in an OK plan (a share of the
         threshold: 0.01 lets the force bound (4.13) be met to 1 %, E23)
+    multi_start : run the SQP from every candidate start and keep the end of lowest merit,
+        instead of descending from the start of lowest merit (the brake, mostly, whose
+        basin is often not the best one); as many solves per step as there are starts
     """
 
     max_iter: int = 10
@@ -513,8 +516,11 @@ class SolverParams:
     max_backtrack: int = 12
     feas_tol_m: float = 1e-4
     hard_tol: float = 1e-6
+    multi_start: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.multi_start, bool):
+            raise ConfigError(f"multi_start must be true or false, got {self.multi_start!r}")
         for name in ("max_iter", "n_select", "max_backtrack"):
             v = getattr(self, name)
             if not (isinstance(v, int) and 1 <= v <= 1000):

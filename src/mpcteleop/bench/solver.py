@@ -150,13 +150,16 @@ def _run(
 ) -> dict[str, Any]:  # fmt: skip
     """Walk every episode with one solver; per problem: step time, status, objective, plan.
 
-    The solver settings are ``p.solver`` (``sqp:N`` caps the iterations at N), whose status
+    The solver settings are ``p.solver`` (``sqp:N`` caps the iterations at N; ``sqp-all``
+    sets ``multi_start``: the SQP from every candidate start), whose status
     tolerances classify every solver's plans; the objective judges them all at the fixed
     :data:`JUDGED_AT` tolerances, so that a looser status does not lower a cost.
     """
     mpc = p.mpc
     name, _, cap = solver.partition(":")
     settings = replace(p.solver, max_iter=int(cap)) if cap else p.solver
+    if name == "sqp-all":
+        name, settings = "sqp", replace(settings, multi_start=True)
     assist = MpcAssistance((mpc, p.teleop), kind, name, settings=settings)
     for episode in episodes:  # IPOPT: build every graph first, as a CasADi user would
         for obs in episode:
@@ -200,7 +203,8 @@ def run_solver_bench(
     Parameters
     ----------
     sets : synthetic problem sets (keys of :data:`SETS`)
-    solvers : 'sqp', 'slsqp', 'ipopt' (CasADi, needs casadi); 'sqp:N' caps the SQP at N
+    solvers : 'sqp', 'slsqp', 'ipopt' (CasADi, needs casadi), 'sqp-all' (multi-start);
+        'sqp:N' or 'sqp-all:N' caps the SQP at N
         iterations. The last one named is *the* reference; every reference run
         (:data:`REFERENCES`) is compared with as well
     n_episodes, n_steps, seed : size of each synthetic set

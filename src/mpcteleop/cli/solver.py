@@ -52,7 +52,8 @@ def add_bench_solver_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--solvers",
         default="sqp,slsqp",
-        help="sqp, sqp:N (at most N iterations), slsqp, ipopt (CasADi; needs casadi); the last"
+        help="sqp, sqp:N (at most N iterations), sqp-all or sqp-all:N (the SQP from every"
+        " candidate start, the best end kept), slsqp, ipopt (CasADi; needs casadi); the last"
         " one is the reference of the speedup and gap columns (default sqp,slsqp)",
     )
     p.add_argument("--episodes", type=positive_int, default=20, help="episodes per synthetic set")
@@ -82,7 +83,7 @@ def solver_table(results: dict[str, dict[str, dict[str, float]]]) -> str:
     rows_all = [r for by_solver in results.values() for r in by_solver.values()]
     refs = [ref for ref in REFERENCES if any(f"speedup_vs_{ref}" in r for r in rows_all)]
     head = (
-        f"{'set':13} {'solver':7} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'success':>8}"
+        f"{'set':13} {'solver':10} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'success':>8}"
         f" {'speedup':>8} {'gap p50':>9} {'gap p95':>9} {'>1% worse':>9} {'>1% better':>10}"
     )
     head += "".join(f" {'x ' + ref:>8} {'gap ' + ref:>10}" for ref in refs)
@@ -91,7 +92,7 @@ def solver_table(results: dict[str, dict[str, dict[str, float]]]) -> str:
     for name, by_solver in results.items():
         for solver, r in by_solver.items():
             row = (
-                f"{name:13} {solver:7} {r['p50_ms']:8.3f} {r['p99_ms']:8.3f} {r['max_ms']:8.3f}"
+                f"{name:13} {solver:10} {r['p50_ms']:8.3f} {r['p99_ms']:8.3f} {r['max_ms']:8.3f}"
                 f" {r['success_rate']:8.2f} {r['speedup_vs_reference']:8.1f}"
                 f" {r['cost_gap']:9.4f} {r['cost_gap_p95']:9.4f} {r['worse_1pct_rate']:9.2f}"
                 f" {r['better_1pct_rate']:10.2f}"
@@ -117,16 +118,18 @@ def _before_after(r: dict[str, float], key: str, fmt: str) -> str:
 
 
 def _solvers(text: str) -> list[str]:
-    """The ``--solvers`` list: ``sqp``, ``sqp:N`` (at most N iterations), ``slsqp`` or
-    ``ipopt`` (which needs casadi: checked here, before any work)."""
+    """The ``--solvers`` list: ``sqp``, ``sqp:N`` (at most N iterations), ``sqp-all`` or
+    ``sqp-all:N`` (multi-start), ``slsqp`` or ``ipopt`` (which needs casadi: checked here,
+    before any work)."""
     solvers = [v for v in text.split(",") if v]
     for solver in solvers:
         name, _, cap = solver.partition(":")
-        plain = solver in ("sqp", "slsqp", "ipopt")
-        capped = name == "sqp" and cap.isdigit() and int(cap) >= 1
+        plain = solver in ("sqp", "sqp-all", "slsqp", "ipopt")
+        capped = name in ("sqp", "sqp-all") and cap.isdigit() and int(cap) >= 1
         if not (plain or capped):
             raise ConfigError(
-                f"--solvers: unknown solver {solver!r}; use sqp, sqp:N (N >= 1), slsqp or ipopt"
+                f"--solvers: unknown solver {solver!r}; use sqp, sqp:N, sqp-all, sqp-all:N"
+                " (N >= 1), slsqp or ipopt"
             )
     if not solvers:
         raise ConfigError("--solvers: name at least one solver")

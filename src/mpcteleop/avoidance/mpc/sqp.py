@@ -66,7 +66,8 @@ class SolveResult:
     objective : the penalised objective of :func:`.problem.objective`; cost : H(z) (4.21)
     collision_violation_m : max over steps and obstacles of ``r - d`` (clipped at 0) [m]
     hard_violation : worst normalised speed/force violation (clipped at 0)
-    iterations, qp_iterations : SQP and total QP iterations; converged : stopping test met
+    iterations, qp_iterations : SQP and total QP iterations (of every start, multi-start);
+    converged : stopping test met
     n_rows : constraint rows of the last QP
     states : (k + 1, 6) the prediction (4.7) of the plan, states[0] the current state
     """
@@ -314,11 +315,12 @@ def solve_sqp(
     Parameters
     ----------
     problem : from :func:`.problem.build_problem`
-    z0 : (2k,) starting plan, or (c, 2k) candidates: the one of lowest merit is used; not
-        all zero when f_m_hat is not (E19)
+    z0 : (2k,) starting plan, or (c, 2k) candidates: the one of lowest merit is used (with
+        ``settings.multi_start``, each one, and the end of lowest merit kept); not all zero
+        when f_m_hat is not (E19)
     settings : tuning (default :class:`SqpSettings`)
     history : if given, receives per iteration (merit, predicted decrease, step length,
-        QP iterations, active rows)
+        QP iterations, active rows) of the kept solve
 
     Returns
     -------
@@ -329,11 +331,22 @@ def solve_sqp(
     st = settings or SqpSettings()
     mdl, pb = kernel_arrays(problem)
     n_sel = max(1, min(st.n_select, problem.obstacles.shape[0]))
-    z, states = np.empty(2 * problem.k), np.empty((problem.k + 1, 6))
-    hist = np.zeros((max(st.max_iter, 1), 5))
+    cfg = sqp_config(st, n_sel)
     Z0 = np.ascontiguousarray(np.atleast_2d(np.asarray(z0, dtype=float)))
-    out = _sqp(Z0, mdl, pb, problem.model.isotropic, sqp_config(st, n_sel), z, hist, states)
-    it, conv, qp_total, rows, phi, cost, col, hard, finite = out
+    groups = [Z0[c : c + 1] for c in range(Z0.shape[0])] if st.multi_start else [Z0]
+    spent = [0, 0]  # SQP and QP iterations over every start
+    kept: tuple[tuple[int, bool, int, int, float, float, float, float, bool], FloatArray,
+                FloatArray, FloatArray] | None = None  # fmt: skip
+    for starts in groups:
+        zc, sc = np.empty(2 * problem.k), np.empty((problem.k + 1, 6))
+        hc = np.zeros((max(st.max_iter, 1), 5))
+        res = _sqp(starts, mdl, pb, problem.model.isotropic, cfg, zc, hc, sc)
+        spent[0], spent[1] = spent[0] + res[0], spent[1] + res[2]
+        if kept is None or (res[8], -res[4]) > (kept[0][8], -kept[0][4]):  # finite, then merit
+            kept = (res, zc, hc, sc)
+    assert kept is not None
+    out, z, hist, states = kept
+    it, conv, _, rows, phi, cost, col, hard, finite = out
     if history is not None:
         history.extend((h[0], h[1], h[2], int(h[3]), int(h[4])) for h in hist[:it])
     col, hard = max(col, 0.0), max(hard, 0.0)
@@ -342,6 +355,6 @@ def solve_sqp(
         z = np.where(np.isfinite(z), z, 0.0)
     return SolveResult(
         z=z, status=status, objective=float(phi), cost=float(cost), collision_violation_m=col,
-        hard_violation=hard, iterations=int(it), converged=bool(conv), qp_iterations=int(qp_total),
+        hard_violation=hard, iterations=spent[0], converged=bool(conv), qp_iterations=spent[1],
         n_rows=int(rows), states=states,
     )  # fmt: skip
