@@ -159,8 +159,9 @@ def _cull_kernel(
 def _cull_sorted(
     o: FloatArray, extra: FloatArray, is_points: bool, cx: float, cy: float, reach: float
 ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
-    """The rows of o, then of extra, within reach of (cx, cy) (:func:`_cull_kernel`), sorted
-    by that distance, ties in row order (a stable sort); returns (obstacles, distances)."""
+    """The rows of o, then of extra, within reach of (cx, cy) (:func:`_cull_kernel`, E10),
+    sorted by that distance, ties in row order (a stable sort); returns (obstacles,
+    distances [m]). ``extra``: the unseen arc (E21), as if the observation held it."""
     cols, m = o.shape[1], o.shape[0]
     both = np.empty((m + extra.shape[0], cols))
     for j in range(both.shape[0]):

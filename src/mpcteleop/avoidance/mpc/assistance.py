@@ -52,6 +52,7 @@ from .problem import (
     first_command,
     nearest_point,
     obstacle_distances,
+    shift_plan,
     start_plans,
     violations,
 )
@@ -180,9 +181,9 @@ class MpcAssistance:
         )  # fmt: skip
         rows = np.empty((2 if plan is None else 4 if shifted else 3, n))
         start_plans(problem, out=rows)
-        if plan is not None and shifted:  # shift_plan's two plans, written in place
-            rows[2:, :-2] = plan[2:]
-            rows[2, -2:], rows[3, -2:] = plan[-2:], rows[1, -2:]
+        if plan is not None and shifted:
+            shift_plan(plan, out=rows[2])
+            shift_plan(plan, rows[1, -2:], out=rows[3])  # braking in the new last step
         elif plan is not None:
             rows[2] = plan
         return rows
@@ -220,10 +221,7 @@ class MpcAssistance:
 
     def observe(self, obs: Observation) -> Observation:
         """The observation with the unseen sector's virtual obstacles added (E21, E30)."""
-        return self._observe_at(obs, self.rear_centre(obs.x_s))
-
-    def _observe_at(self, obs: Observation, centre: FloatArray) -> Observation:
-        virtual = self._virtual(obs, centre)
+        virtual = self._virtual(obs, self.rear_centre(obs.x_s))
         if virtual is None:
             return obs
         if self._kind == "points":

@@ -385,14 +385,20 @@ def brake_plan(problem: MpcProblem) -> FloatArray:
     return start_plans(problem)[1]
 
 
-def shift_plan(z: FloatArray, tail: FloatArray | None = None) -> FloatArray:
+def shift_plan(
+    z: FloatArray, tail: FloatArray | None = None, out: FloatArray | None = None
+) -> FloatArray:
     """The previous plan moved one step forward (warm start, E19).
 
-    The new last step repeats the old one, or is ``tail`` (2,) if given.
+    The new last step repeats the old one, or is ``tail`` (2,) if given; written into
+    ``out`` (2k,) if given (not z itself).
     """
     zz = np.asarray(z, dtype=float).reshape(-1)
-    last = zz[-2:] if tail is None else np.asarray(tail, dtype=float).reshape(2)
-    return np.concatenate((zz[2:], last))
+    if out is None:
+        out = np.empty(zz.shape[0])
+    out[:-2] = zz[2:]
+    out[-2:] = zz[-2:] if tail is None else np.asarray(tail, dtype=float).reshape(2)
+    return out
 
 
 def nearest_point(problem: MpcProblem) -> FloatArray | None:

@@ -96,7 +96,8 @@ def place(template: FloatArray, pose: FloatArray) -> FloatArray:
 def _place_kernel(
     xy: FloatArray, x: float, y: float, c: float, s: float, out: FloatArray
 ) -> None:  # fmt: skip
-    """``out = (x, y) + R xy`` row by row (robot_to_world with the position added first)."""
+    """``out = (x, y) + R(theta) xy`` row by row [m]: the unseen arc (E21) moved to the pose
+    (robot_to_world with the position added first, so that the rounding is place's)."""
     for r in range(xy.shape[0]):
         out[r, 0] = x + c * xy[r, 0] - s * xy[r, 1]
         out[r, 1] = y + s * xy[r, 0] + c * xy[r, 1]
