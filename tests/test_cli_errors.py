@@ -4,12 +4,11 @@ no traceback, and nothing written."""
 from __future__ import annotations
 
 import argparse
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
+from cli_inproc import CliResult, run_cli
 
 from mpcteleop.cli import build_parser
 from mpcteleop.cli import main as cli_main
@@ -20,13 +19,11 @@ SWEEP = ("bench", "closed-loop", "--methods", "none", "--kinds", "corridor", "--
 SWEEP_RUN = (*SWEEP, "--runs", "1", "--duration", "1", "--quiet")
 
 
-def _cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "mpcteleop.cli", *args], capture_output=True, text=True, timeout=300
-    )
+def _cli(*args: str) -> CliResult:
+    return run_cli(*args)
 
 
-def _refused(res: subprocess.CompletedProcess[str], *fragments: str) -> None:
+def _refused(res: CliResult, *fragments: str) -> None:
     """Exit code 2, every fragment in the message, no traceback."""
     assert res.returncode == 2, (res.returncode, res.stderr)
     assert "Traceback" not in res.stderr, res.stderr

@@ -454,11 +454,24 @@ _READ_ONLY_RUN = """
 """
 
 
+def _seeded_from_a_compile(cache: Path) -> None:
+    """Copy into ``cache`` what an earlier `mpcteleop compile` of these sources wrote, when
+    ``$MPCTELEOP_TEST_COMPILED_CACHE`` names a copy of its cache taken right after it
+    (`.ci/run` takes one), so that CI does not compile every kernel twice. The copy holds
+    only what `compile` wrote, so a kernel it misses is still missed here. Without it the
+    test compiles every kernel itself (about a minute)."""
+    root = os.environ.get("MPCTELEOP_TEST_COMPILED_CACHE")
+    folder = Path(root) / source_key() if root else None
+    if folder is not None and folder.is_dir():
+        shutil.copytree(folder, cache / folder.name)
+
+
 @pytest.mark.slow
 def test_compile_then_a_read_only_cache_loads_every_kernel(tmp_path: Path) -> None:
     read_only = _without_write_permission()
     cache, tmp = tmp_path / "cache", tmp_path / "tmp"
     tmp.mkdir()
+    _seeded_from_a_compile(cache)
     env = _env(MPCTELEOP_NUMBA_CACHE=str(cache), TMPDIR=str(tmp))
     out = subprocess.run(
         [sys.executable, "-m", "mpcteleop.cli", "compile"],

@@ -1,6 +1,6 @@
 """Every reader rejects bad input with a project error that names the place and the value.
 
-Each defect is checked twice: through the CLI in a subprocess (exit code 2, the file and
+Each defect is checked twice: through the CLI, in process (exit code 2, the file and
 line or key in the message, no traceback) and at the reader. The property tests in
 ``test_readers_fuzz.py`` feed random and mutated files to the same readers.
 """
@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import gzip
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_inproc import CliResult
+from cli_inproc import run_cli as run_command
 
 from mpcteleop.config import load_params
 from mpcteleop.errors import ConfigError, FormatError
@@ -52,10 +52,8 @@ WORLD = "start: [0.5, 0.6, 0]\nwalls:\n  - [0, 0, 8, 0]\n  - [0, 1.2, 8, 1.2]\n"
 CSV = "t,f_x,f_y,tau\n0,0,0,0\n0.5,1,2,0.1\n1.0,0,0,0\n"
 
 
-def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "mpcteleop.cli", *args], capture_output=True, text=True, timeout=300
-    )
+def cli(*args: str) -> CliResult:
+    return run_command(*args)
 
 
 def write(tmp_path: Path, name: str, content: str | bytes) -> Path:
@@ -67,7 +65,7 @@ def write(tmp_path: Path, name: str, content: str | bytes) -> Path:
     return f
 
 
-def assert_bad_input(out: subprocess.CompletedProcess[str], *fragments: str) -> None:
+def assert_bad_input(out: CliResult, *fragments: str) -> None:
     """Exit code 2, each fragment in the message, no traceback."""
     assert out.returncode == 2, (out.returncode, out.stderr)
     assert "Traceback" not in out.stderr, out.stderr
@@ -75,7 +73,7 @@ def assert_bad_input(out: subprocess.CompletedProcess[str], *fragments: str) -> 
         assert fragment in out.stderr, (fragment, out.stderr)
 
 
-def run_cli(tmp_path: Path, how: str, f: Path) -> subprocess.CompletedProcess[str]:
+def run_cli(tmp_path: Path, how: str, f: Path) -> CliResult:
     """Feed ``f`` to the command that reads it: ``lines``, or ``simulate`` with the file as
     the world, the parameters or the replayed operator."""
     if how == "lines":

@@ -108,7 +108,7 @@ def test_server_advertises_and_sends_decodable_messages() -> None:
     xyz = np.frombuffer(cloud.data, dtype="<f4").reshape(-1, 3)
     np.testing.assert_allclose(xyz[:, :2], [[1.9, 0.1], [1.95, -0.2]], rtol=1e-6)  # NaN dropped
     plan = msgs["/mpc/predicted_path"].entities[0].lines[0].points
-    assert [(p.x, p.y) for p in plan] == pytest.approx([(0.5, -0.25), (0.6, -0.2)])
+    np.testing.assert_allclose([(p.x, p.y) for p in plan], [(0.5, -0.25), (0.6, -0.2)])
     assert msgs["/haptic/felt_wrench"].x == pytest.approx(-1.5)
     assert msgs["/mpc/status"]["c_d"] == pytest.approx([-0.1, 0.0, 0.0])
     assert msgs["/robot/footprint"].entities[0].frame_id == "base_link"
