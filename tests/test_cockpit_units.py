@@ -88,6 +88,18 @@ def test_bad_messages_are_refused_naming_the_problem(text: str, says: str) -> No
         parse_message(text, WS, WORLDS, ASSISTS)
 
 
+@pytest.mark.parametrize("axis", range(3))
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_the_workspace_bounds_every_axis_on_both_sides(axis: int, sign: float) -> None:
+    """The handle's workspace is symmetric about its centre: a cursor just inside the bound
+    on either side of any axis is a pose, one just beyond it is refused."""
+    inside, beyond = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+    inside[axis], beyond[axis] = sign * WS[axis] * 0.999, sign * WS[axis] * 1.001
+    assert _parse(_input(cursor=inside)) == InputMessage(3, tuple(inside), False, False)
+    with pytest.raises(ProtocolError, match="outside the workspace"):
+        _parse(_input(cursor=beyond))
+
+
 def test_binary_messages_are_refused() -> None:
     with pytest.raises(ProtocolError, match="binary"):
         parse_message(b"{}", WS, WORLDS, ASSISTS)

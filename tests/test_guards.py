@@ -15,7 +15,7 @@ from mpcteleop.sim.loop import run
 from mpcteleop.sim.operators import CarelessOperator
 from mpcteleop.sim.scenarios import get_scenario
 from mpcteleop.sim.trace import Trace
-from mpcteleop.sim.watchdog import Hold
+from mpcteleop.sim.watchdog import Hold, guard_hand
 
 
 def _careless_run(
@@ -143,3 +143,36 @@ def test_dropouts_remove_about_their_share_of_echoes() -> None:
     n0 = np.isfinite(base["sonar_range"]).sum()
     n1 = np.isfinite(lossy["sonar_range"]).sum()
     assert n0 > 50 and 0.3 * n0 < n1 < 0.7 * n0
+
+
+def test_a_lost_echo_leaves_no_point() -> None:
+    """A dropout removes the echo, not only its range: no point of a lost echo reaches the
+    sweep's points (and so the obstacle models), and every kept echo keeps its point."""
+    trace = _careless_run(_with_faults(SystemParams(), sonar_dropout_prob=0.5), duration_s=6.0)
+    lost = np.isnan(trace["sonar_range"])
+    points = trace["sonar_points"]
+    assert lost.any() and (~lost).any()
+    assert np.all(np.isnan(points[lost]))
+    np.testing.assert_array_equal(np.isnan(points[~lost]).any(axis=-1), False)
+
+
+@pytest.mark.parametrize("axis", range(3))
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_the_hand_guard_bounds_every_axis_on_both_sides(axis: int, sign: float) -> None:
+    """A sample beyond ``hand_force_max`` on any one axis (either sign; the torque too) is a
+    sensor fault: rejected and counted, the last good sample held. One within it passes."""
+    limit = np.asarray(SystemParams().watchdog.hand_force_max)
+    hand, clock, counts = np.zeros(3), np.array([0.0, 0.0]), np.zeros(2, dtype=np.int64)
+    good = np.array([1.0, -1.0, 0.1])
+    np.testing.assert_array_equal(
+        guard_hand(good, False, 0.0, hand, clock, counts, limit, 0.1), good
+    )
+    within, beyond = good.copy(), good.copy()
+    within[axis], beyond[axis] = sign * 0.999 * limit[axis], sign * 1.001 * limit[axis]
+    held = guard_hand(beyond, False, 0.001, hand, clock, counts, limit, 0.1)
+    np.testing.assert_array_equal(held, good)
+    assert counts[0] == 1
+    np.testing.assert_array_equal(
+        guard_hand(within, False, 0.002, hand, clock, counts, limit, 0.1), within
+    )
+    assert counts[0] == 1

@@ -218,3 +218,18 @@ def test_a_simulation_that_keeps_a_window_still_feeds_the_force_history() -> Non
         np.testing.assert_array_equal(a.force, b.force)
     with pytest.raises(RuntimeError):
         sim.trace()  # early ticks are gone
+
+
+def test_tracking_rms_measures_the_free_ticks_not_the_indexing() -> None:
+    """(3.8) holds while the clutch is free: the robot tracks the scaled handle to a few
+    millimetres. While indexing the handle returns to its centre with the robot held, so
+    |X_s - k_p X_m| grows to the stroke (over 1 m): that is no tracking error, and
+    ``tracking_rms_m`` leaves those ticks out."""
+    trace = simulate(RunSpec(scenario="corridor", duration_s=12.0, seed=1), SystemParams())
+    clutch = trace["clutch"].astype(bool)
+    error = tracking_error(trace)
+    assert clutch.sum() > 500 and error[clutch].max() > 1.0
+    assert not trace["collision"].any()
+    rms = run_metrics(trace)["tracking_rms_m"]
+    assert rms < 0.01
+    assert rms == pytest.approx(float(np.sqrt(np.mean(error[~clutch] ** 2))))

@@ -70,6 +70,10 @@ def test_yaml_file_round_trips_through_dict(tmp_path: Path) -> None:
         ("[mpc]\nhorizon_steps = 5.5\n", "mpc.horizon_steps: expected an integer"),
         ("[teleop]\nadmittance = [1, 2]\n", "teleop.admittance: expected 3 entries"),
         ("[mpc]\nradius_m = -1\n", "radius_m must be a positive"),
+        # A boolean is an int to Python, never a number to a parameter file.
+        ("[mpc]\nradius_m = true\n", "mpc.radius_m: expected a number, got bool True"),
+        ("[teleop]\nadmittance = [0.1, false, 10]\n", "teleop.admittance[1]: expected a number"),
+        ("[mpc]\nhorizon_steps = true\n", "mpc.horizon_steps: expected an integer, got bool"),
     ],
 )
 def test_bad_files_name_file_and_key(tmp_path: Path, text: str, message: str) -> None:

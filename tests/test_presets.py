@@ -75,3 +75,15 @@ def test_centre_placement_needs_the_transducer_offset_on_top_of_the_footprint() 
     # The farthest front transducers sit at (0.166, +-0.027) m (p3dx-sh.p).
     assert placement_radius_m(thesis) == pytest.approx(0.25 + math.hypot(0.166, 0.027))
     assert thesis.mpc.radius_m < placement_radius_m(thesis)
+
+
+def test_the_turn_weight_prices_a_steering_torque_as_a_full_push() -> None:
+    """E26: under `default`, holding the operator's 0.5 N m steering torque costs in (4.21)
+    what cancelling a push at the 5 N force bound does, Q_theta 0.5^2 = Q_x 5^2, so the
+    MPC brakes rather than turning the robot side-on to the push (Q = diag(1, 1, 100))."""
+    p = preset("default")
+    q, bound = p.mpc.force_weight, p.mpc.force_threshold[0]
+    assert bound == 5.0 and q[0] == q[1] == 1.0
+    assert q[2] * 0.5**2 == pytest.approx(q[0] * bound**2)
+    assert q[2] == pytest.approx(100.0)
+    assert SystemParams().mpc.force_weight[2] == pytest.approx(0.1)  # Table 6.1, E20

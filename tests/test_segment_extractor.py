@@ -197,6 +197,23 @@ def test_memory_is_bounded(rng: np.random.Generator) -> None:
     assert x.sf.shape[0] <= 32 + 64 // p.n_thr + 1
 
 
+def test_a_full_map_drops_its_least_confident_segments(rng: np.random.Generator) -> None:
+    """With every row live, room is made by dropping the weakest segment: a long, dense wall
+    outlives twenty short, sparse ones that overflow the rows after it."""
+    p = MapperParams(extractor="default", buffer_echoes=20, max_segments=16)
+    x = SegmentExtractor(p)
+    x.add_points(_wall(rng, (0.0, 1.0), (3.0, 1.0), 200, 0.002))
+    strong = x.confidence().max()
+    for i in range(20):  # short walls 5 m apart: no merges, one segment each
+        x0 = 10.0 + 5.0 * i
+        x.add_points(_wall(rng, (x0, 10.0), (x0 + 0.6, 10.0), 12, 0.002))
+    assert x.n_segments <= 16
+    segs, conf = x.segments(), x.confidence()
+    keeps = np.flatnonzero((np.abs(segs[:, [1, 3]] - 1.0) < 0.02).all(axis=1))
+    assert keeps.size == 1 and conf[keeps[0]] == pytest.approx(strong)
+    assert conf[keeps[0]] > 5.0 * np.delete(conf, keeps[0]).max()
+
+
 def test_adapter_builds_the_chosen_extractor_and_filters_by_confidence(
     rng: np.random.Generator,
 ) -> None:

@@ -119,3 +119,20 @@ def test_the_held_arc_bounds_the_whole_way_back_at_the_fast_solve_rate() -> None
     moving = _reversed_m(replace(p, mpc=replace(p.mpc, unseen_anchor="solve")))
     assert held <= p.mpc.unseen_margin_m + 0.01
     assert moving > 4.0 * p.mpc.unseen_margin_m
+
+
+@pytest.mark.parametrize("kind", ["points", "segments"])
+def test_reset_forgets_the_held_arc(kind: str) -> None:
+    """A run starts with no arc held (E30): after ``reset`` an assistance that held its arc
+    at the origin answers a robot 3 m behind that point, reversing, exactly as a new one
+    does, with the arc behind the robot, not 3 m ahead of it where the old run left it."""
+    p = preset("default")
+    t = np.linspace(-0.2, 0.0, 21)
+    used = MpcAssistance(p, kind)
+    used.step(_backward_push(t))
+    used.reset()
+    elsewhere = replace(_backward_push(t), x_s=np.array([-3.0, 0.0, 0.0]))
+    again, fresh = used.step(elsewhere), MpcAssistance(p, kind).step(elsewhere)
+    np.testing.assert_array_equal(again.c_d, fresh.c_d)
+    np.testing.assert_array_equal(again.predicted, fresh.predicted)
+    assert -3.0 - again.predicted[:, 0].min() <= p.mpc.unseen_margin_m + 2e-3
