@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import shlex
 import time
 from pathlib import Path
 from typing import Any
@@ -12,6 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from mpcteleop.cli import build_parser
 from mpcteleop.cockpit.coupling import CouplingGains, CouplingOperator, coupling_force
 from mpcteleop.cockpit.pacing import Pacer
 from mpcteleop.cockpit.schema import (
@@ -22,6 +24,7 @@ from mpcteleop.cockpit.schema import (
     RateLimiter,
     parse_message,
 )
+from mpcteleop.cockpit.session import WorldChoice
 from mpcteleop.errors import ProtocolError
 from mpcteleop.params import SystemParams
 from mpcteleop.sim.operators import OperatorView, read_hand_csv, write_hand_csv
@@ -354,3 +357,16 @@ def test_drive_shows_a_live_view_each_world_and_snapshots_at_50_hz() -> None:
     assert len(sink.ticks) >= 10  # about 25 in 0.5 s of real time
     assert all(t % LIVE_TICKS == 0 for t in sink.ticks)
     assert np.all(np.diff(sink.ticks) == LIVE_TICKS)
+
+
+@pytest.mark.parametrize("start", [(-0.182, 0.176, 0.0), (-4.5, -1e-3, -90.0)])
+def test_a_recorded_world_with_a_negative_start_reads_back_as_the_same_options(
+    start: tuple[float, float, float],
+) -> None:
+    """The replay command of a recording selects the same world and start: a start whose
+    first coordinate is negative must not read as an option of its own."""
+    choice = WorldChoice(world_file="site.map", start_deg=start)
+    words = shlex.split(shlex.join(["mpcteleop", "simulate", *choice.cli_args()]))
+    args = build_parser().parse_args(words[1:])
+    x, y, theta_deg = start
+    assert args.world == "site.map" and args.start == (x, y, math.radians(theta_deg))

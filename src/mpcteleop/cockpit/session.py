@@ -74,7 +74,8 @@ class WorldChoice:
         """The ``simulate`` options that select this world."""
         args = ["--scenario", self.scenario] if self.scenario else ["--world", str(self.world_file)]
         if self.start_deg is not None:
-            args += ["--start", ",".join(repr(v) for v in self.start_deg)]
+            # one word with '=': argparse takes a separate "-0.2,..." for an option
+            args.append("--start=" + ",".join(repr(v) for v in self.start_deg))
         return args
 
 
