@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -87,3 +88,25 @@ def test_bad_files_name_file_and_key(tmp_path: Path, text: str, message: str) ->
 def test_mapping_rejects_non_table_group() -> None:
     with pytest.raises(ConfigError, match="mpc: expected a table"):
         params_from_mapping({"mpc": 3})
+
+
+@pytest.mark.parametrize("steps", [1, 10, 20])
+def test_a_horizon_alone_keeps_uniform_step_weights(tmp_path: Path, steps: int) -> None:
+    """(4.21) weighs every step alike in Table 6.1 (w = 1): a new horizon given alone keeps
+    that weight at every one of its steps; the rest of the group stays the base's."""
+    f = tmp_path / "long.toml"
+    f.write_text(f"[mpc]\nhorizon_steps = {steps}\n")
+    p = load_params(f)
+    assert p.mpc.horizon_steps == steps and p.mpc.step_weights == (1.0,) * steps
+    assert replace(p.mpc, horizon_steps=5, step_weights=(1.0,) * 5) == SystemParams().mpc
+
+
+def test_a_horizon_alone_over_weights_that_differ_is_refused(tmp_path: Path) -> None:
+    base = SystemParams()
+    base = replace(base, mpc=replace(base.mpc, step_weights=(1.0, 1.0, 1.0, 1.0, 3.0)))
+    f = tmp_path / "long.toml"
+    f.write_text("[mpc]\nhorizon_steps = 10\n")
+    with pytest.raises(ConfigError, match=r"long.toml: mpc.horizon_steps = 10 without"):
+        load_params(f, base)
+    f.write_text("[mpc]\nhorizon_steps = 2\nstep_weights = [1.0, 3.0]\n")
+    assert load_params(f, base).mpc.step_weights == (1.0, 3.0)

@@ -145,7 +145,24 @@ def params_from_mapping(data: Mapping[str, Any], base: SystemParams | None = Non
                 known = ", ".join(sorted(merged[group]))
                 raise ConfigError(f"unknown key '{group}.{key}'; known: {known}")
         merged[group] = {**merged[group], **values}
+        if group == "mpc" and "horizon_steps" in values and "step_weights" not in values:
+            merged[group]["step_weights"] = _stretched(merged[group]["step_weights"], values)
     return _build(SystemParams, merged, "")
+
+
+def _stretched(weights: list[float], values: Mapping[str, Any]) -> list[float]:
+    """The base's per-step cost weights w of (4.21) at a new ``horizon_steps`` given alone:
+    uniform weights (both presets: w = 1 at every step, Table 6.1) keep their value at every
+    step; weights that differ between steps have no one stretch, so they must be given."""
+    steps = values["horizon_steps"]
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+        return weights  # the field's own check names the bad value
+    if len(set(weights)) != 1:
+        raise ConfigError(
+            f"mpc.horizon_steps = {steps} without mpc.step_weights: the base's step weights "
+            f"{weights} differ between steps; give {steps} of them"
+        )
+    return [weights[0]] * steps
 
 
 def load_params(path: str | Path, base: SystemParams | None = None) -> SystemParams:
