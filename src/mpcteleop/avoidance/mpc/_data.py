@@ -28,6 +28,7 @@ __all__ = [
     "QpArrays",
     "RowArrays",
     "SqpConfig",
+    "SqpEnd",
     "Workspace",
     "new_workspace_arrays",
     "sqp_config",
@@ -183,6 +184,28 @@ def sqp_config(st: SolverParams, n_select: int) -> SqpConfig:
         max_backtrack=int(st.max_backtrack), merit_tol_col_m=0.5 * float(st.feas_tol_m),
         merit_tol_hard=0.5 * float(st.hard_tol),
     )  # fmt: skip
+
+
+class SqpEnd(NamedTuple):
+    """How one run of the compiled SQP ended (:func:`.sqp._sqp`).
+
+    iterations : SQP iterations run; converged : the decrease or step test stopped it
+    qp_iterations : active-set iterations of its QPs; rows : QP rows of the last iteration
+    merit, cost : the l1 merit and the cost (4.21) of the plan
+    collision_violation : the worst ``r - d`` of the plan [m]; hard_violation : its worst
+        normalised speed/turn/force violation (4.11)-(4.13)
+    finite : the plan and its merit are finite numbers
+    """
+
+    iterations: int
+    converged: bool
+    qp_iterations: int
+    rows: int
+    merit: float
+    cost: float
+    collision_violation: float
+    hard_violation: float
+    finite: bool
 
 
 class QpArrays(NamedTuple):

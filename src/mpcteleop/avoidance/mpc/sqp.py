@@ -44,6 +44,7 @@ from ._data import (
     QpArrays,
     RowArrays,
     SqpConfig,
+    SqpEnd,
     Workspace,
     new_workspace_arrays,
     sqp_config,
@@ -159,13 +160,11 @@ def _assemble(
 def _sqp(
     Z0: FloatArray, mdl: ModelArrays, pb: ProblemArrays, iso: bool, cfg: SqpConfig,
     z: FloatArray, hist: FloatArray, states: FloatArray,
-) -> tuple[int, bool, int, int, float, float, float, float, bool]:  # fmt: skip
+) -> SqpEnd:  # fmt: skip
     """The SQP loop from the best (by the merit) of the starting plans Z0 (c, 2k).
 
     z receives the plan, states (k + 1, 6) its prediction, hist (max_iter, 5) the
     iterations' (merit, predicted decrease, step length, QP iterations, active rows).
-    Returns (iterations, converged, QP iterations, rows, merit, cost, collision
-    violation, hard violation, plan and merit finite).
     """
     prm, k = pb.prm, pb.f_hat.shape[0]
     n, N, nh = 2 * k, 3 * k + 1, N_HARD * k
@@ -288,7 +287,7 @@ def _sqp(
     finite = math.isfinite(phi)
     for p in range(n):
         finite = finite and math.isfinite(z[p])
-    return it, conv, qp_total, nc + k + 1 + nh, phi, cost, col, hard, finite
+    return SqpEnd(it, conv, qp_total, nc + k + 1 + nh, phi, cost, col, hard, finite)
 
 
 History = list[tuple[float, float, float, int, int]]
@@ -335,26 +334,25 @@ def solve_sqp(
     Z0 = np.ascontiguousarray(np.atleast_2d(np.asarray(z0, dtype=float)))
     groups = [Z0[c : c + 1] for c in range(Z0.shape[0])] if st.multi_start else [Z0]
     spent = [0, 0]  # SQP and QP iterations over every start
-    kept: tuple[tuple[int, bool, int, int, float, float, float, float, bool], FloatArray,
-                FloatArray, FloatArray] | None = None  # fmt: skip
+    kept: tuple[SqpEnd, FloatArray, FloatArray, FloatArray] | None = None
     for starts in groups:
         zc, sc = np.empty(2 * problem.k), np.empty((problem.k + 1, 6))
         hc = np.zeros((max(st.max_iter, 1), 5))
         res = _sqp(starts, mdl, pb, problem.model.isotropic, cfg, zc, hc, sc)
-        spent[0], spent[1] = spent[0] + res[0], spent[1] + res[2]
-        if kept is None or (res[8], -res[4]) > (kept[0][8], -kept[0][4]):  # finite, then merit
-            kept = (res, zc, hc, sc)
+        spent[0], spent[1] = spent[0] + res.iterations, spent[1] + res.qp_iterations
+        if kept is None or (res.finite, -res.merit) > (kept[0].finite, -kept[0].merit):
+            kept = (res, zc, hc, sc)  # finite first, then the lower merit
     assert kept is not None
-    out, z, hist, states = kept
-    it, conv, _, rows, phi, cost, col, hard, finite = out
+    end, z, hist, states = kept
     if history is not None:
-        history.extend((h[0], h[1], h[2], int(h[3]), int(h[4])) for h in hist[:it])
-    col, hard = max(col, 0.0), max(hard, 0.0)
-    status = plan_status(finite, col, hard, st.feas_tol_m, st.hard_tol)
+        history.extend((h[0], h[1], h[2], int(h[3]), int(h[4])) for h in hist[: end.iterations])
+    col, hard = max(end.collision_violation, 0.0), max(end.hard_violation, 0.0)
+    status = plan_status(end.finite, col, hard, st.feas_tol_m, st.hard_tol)
     if status == Status.FAILED:
         z = np.where(np.isfinite(z), z, 0.0)
     return SolveResult(
-        z=z, status=status, objective=float(phi), cost=float(cost), collision_violation_m=col,
-        hard_violation=hard, iterations=spent[0], converged=bool(conv), qp_iterations=spent[1],
-        n_rows=int(rows), states=states,
+        z=z, status=status, objective=float(end.merit), cost=float(end.cost),
+        collision_violation_m=col, hard_violation=hard, iterations=spent[0],
+        converged=bool(end.converged), qp_iterations=spent[1], n_rows=int(end.rows),
+        states=states,
     )  # fmt: skip
