@@ -1,4 +1,5 @@
-"""Documentation coverage: every public definition has a docstring, every CLI option a help.
+"""Documentation coverage: every public definition has a docstring, every CLI option a help,
+every erratum cited in the code a section of docs/ERRATA.md that names existing code.
 
 Public means a name without a leading underscore in a module whose dotted path has no
 underscore-prefixed component. A definition counts for the module that defines it
@@ -16,7 +17,9 @@ import functools
 import importlib
 import inspect
 import pkgutil
+import re
 from collections.abc import Iterator
+from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -160,3 +163,96 @@ def test_every_cli_command_and_option_has_a_help() -> None:
         for entry in _missing_help(parser, path)
     ]
     assert not missing, f"{len(missing)} commands or options lack a help:\n" + "\n".join(missing)
+
+
+# docs/ERRATA.md: every erratum cited in the code has a section there, and every module and
+# definition a section names exists, so the page cannot drift from the code it describes.
+
+_ROOT = Path(__file__).resolve().parents[1]
+_PACKAGE = _ROOT / "src" / "mpcteleop"
+_ERRATA = _ROOT / "docs" / "ERRATA.md"
+_ERRATUM = re.compile(r"\bE([0-9]{1,2})\b")
+# A range of ids, "En-Em" or "En...Em", cites every id in it.
+_ERRATUM_RANGE = re.compile(r"\bE([0-9]{1,2})\s*(?:-|\.\.\.)\s*E([0-9]{1,2})\b")
+_SECTION = re.compile(r"^## E([0-9]{1,2})\b", re.MULTILINE)
+_MODULE_ITEM = re.compile(r"^- (`[\w/]+\.py`.*(?:\n  .*)*)", re.MULTILINE)
+_TICKED = re.compile(r"`([\w/.]+)`")
+
+
+def errata_cited(text: str) -> set[int]:
+    """The erratum ids ``text`` cites, ranges expanded; ruff's ``noqa`` codes are not ids."""
+    text = re.sub(r"noqa:[^\n]*", "", text)
+    ids = {int(m) for m in _ERRATUM.findall(text)}
+    for lo, hi in _ERRATUM_RANGE.findall(text):
+        ids.update(range(int(lo), int(hi) + 1))
+    return ids
+
+
+def errata_sections(doc: str) -> dict[int, str]:
+    """Section text of ``doc`` by erratum id (a heading ``## E7 ...`` opens a section)."""
+    heads = list(_SECTION.finditer(doc))
+    ends = [h.start() for h in heads[1:]] + [len(doc)]
+    return {int(h.group(1)): doc[h.start() : end] for h, end in zip(heads, ends, strict=True)}
+
+
+def missing_names(section: str, root: Path, package: Path) -> tuple[list[str], list[Path]]:
+    """What a section's list items name but the code lacks, and the src modules they name.
+
+    An item reads ``- `path.py`: `name`, `Class.member` (a remark)``, over one or more lines:
+    a path under ``tests/`` is relative to the repository, any other to the package. Of an
+    item that names one module outside its remarks, the first part of each dotted name must
+    be defined in that file (def, class or assignment at the start of a line) and the rest
+    must occur in it as words.
+    """
+    missing: list[str] = []
+    modules: list[Path] = []
+    for item in _MODULE_ITEM.findall(section):
+        for rel in (t for t in _TICKED.findall(item) if t.endswith(".py")):
+            path = root / rel if rel.startswith("tests/") else package / rel
+            if not path.is_file():
+                missing.append(rel)
+            elif not rel.startswith("tests/"):
+                modules.append(path)
+        ticked = _TICKED.findall(re.sub(r"\([^)]*\)", "", item))
+        rel = ticked[0]
+        path = root / rel if rel.startswith("tests/") else package / rel
+        if not path.is_file() or any(t.endswith(".py") for t in ticked[1:]):
+            continue
+        source = path.read_text(encoding="utf-8")
+        for name in ticked[1:]:
+            head, *rest = name.split(".")
+            defined = re.search(
+                rf"^\s*(?:(?:async\s+)?def|class)\s+{head}\b|^{head}\s*[:=]", source, re.MULTILINE
+            )
+            if not defined or any(not re.search(rf"\b{part}\b", source) for part in rest):
+                missing.append(f"{rel}: {name}")
+    return missing, modules
+
+
+def test_every_erratum_cited_in_the_code_has_a_section_in_order() -> None:
+    cited: dict[int, set[str]] = {}
+    files = sorted((_ROOT / "src").rglob("*.py")) + sorted((_ROOT / "tests").rglob("*.py"))
+    for path in files:
+        for e in errata_cited(path.read_text(encoding="utf-8")):
+            cited.setdefault(e, set()).add(str(path.relative_to(_ROOT)))
+    doc = _ERRATA.read_text(encoding="utf-8")
+    ids = [int(m) for m in _SECTION.findall(doc)]
+    assert ids == sorted(set(ids)), f"sections out of order or repeated: {ids}"
+    absent = {f"E{e}": sorted(where) for e, where in sorted(cited.items()) if e not in ids}
+    assert not absent, f"errata cited in the code without a section in docs/ERRATA.md: {absent}"
+    assert ids == list(range(1, max(ids) + 1)), f"a gap in the numbering: {ids}"
+
+
+def test_every_errata_section_names_src_modules_and_definitions_that_exist() -> None:
+    sections = errata_sections(_ERRATA.read_text(encoding="utf-8"))
+    assert sections
+    for e, section in sections.items():
+        missing, modules = missing_names(section, _ROOT, _PACKAGE)
+        assert not missing, f"E{e} names what the code does not hold: {missing}"
+        assert modules, f"E{e} names no module of src/mpcteleop"
+
+
+def test_the_readme_points_at_the_errata_page() -> None:
+    readme = (_ROOT / "README.md").read_text(encoding="utf-8")
+    assert "docs/ERRATA.md" in readme
+    assert "THESIS_NOTES" not in readme  # a file outside the repository
