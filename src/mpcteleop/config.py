@@ -2,7 +2,10 @@
 
 A configuration file mirrors :class:`~mpcteleop.params.SystemParams`: one table per group
 (``[teleop]``, ``[mpc]``...), each key a field. Unknown keys and wrong types are errors that
-name the file and the dotted key; missing keys keep their defaults. Lists become tuples.
+name the file and the dotted key; missing keys keep their defaults. Lists become tuples. A
+key given twice is an error naming the file and the line (TOML forbids it; PyYAML would keep
+the last value). Across groups, a file is refused whose careless operator pushes beyond what
+the watchdog accepts from a hand (:func:`check_across_groups`).
 """
 
 from __future__ import annotations
@@ -18,13 +21,14 @@ from typing import Any, TypeVar
 
 import yaml
 
-from ._input import read_text
+from ._input import load_yaml, read_text
 from .errors import ConfigError
 from .params import SystemParams
 
 __all__ = [
     "DEFAULT_PRESET",
     "PRESETS",
+    "check_across_groups",
     "load_params",
     "params_from_mapping",
     "params_to_dict",
@@ -164,15 +168,43 @@ def load_params(path: str | Path, base: SystemParams | None = None) -> SystemPar
         raise ConfigError(f"{path}: unknown parameter file type (use .toml, .yaml or .yml)")
     data = _parse(path, read_text(path))
     try:
-        return params_from_mapping(data, base)
+        params = params_from_mapping(data, base)
+        check_across_groups(params)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
+    return params
+
+
+def check_across_groups(params: SystemParams) -> None:
+    """Refuse parameters that are valid group by group but contradict each other.
+
+    ``operator.push`` beyond ``watchdog.hand_force_max`` (in any component): the watchdog
+    rejects every sample of such a hand as a sensor fault, so a careless run would drive
+    with no hand at all and measure nothing, the run's only trace of it a count in the
+    manifest's ``guards``. Refused rather than warned: no run is worth having from it, and
+    the guard itself is exercised on purpose by ``[faults]``.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``operator.push``, its value and ``watchdog.hand_force_max``.
+    """
+    push, limit = params.operator.push, params.watchdog.hand_force_max
+    if any(not abs(p) <= m for p, m in zip(push, limit, strict=True)):
+        raise ConfigError(
+            f"operator.push = {list(push)} is beyond watchdog.hand_force_max = {list(limit)} "
+            "[N, N, N m]: the watchdog would reject every sample of that hand as a sensor fault"
+        )
 
 
 def _parse(path: Path, text: str) -> Mapping[str, Any]:
     """The table of a TOML or YAML parameter file; an empty YAML file is an empty table."""
     try:
-        data: Any = tomllib.loads(text) if path.suffix == ".toml" else yaml.safe_load(text)
+        data: Any = tomllib.loads(text) if path.suffix == ".toml" else load_yaml(text)
+    except yaml.MarkedYAMLError as exc:  # a syntax error, a key given twice
+        mark = exc.problem_mark
+        where = f"{path}:{mark.line + 1}" if mark is not None else f"{path}"
+        raise ConfigError(f"{where}: {exc.problem or exc}") from None
     except (ValueError, yaml.YAMLError) as exc:  # ValueError: a TOML error, or a YAML date
         raise ConfigError(f"{path}: {exc}") from None
     except RecursionError:  # the parsers recurse once per nesting level

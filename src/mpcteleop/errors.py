@@ -2,6 +2,11 @@
 
 Expected outcomes of a run (a collision, an infeasible MPC problem) are data in the trace,
 never exceptions. These errors are for bad input at the edges: files, configuration, CLI.
+
+Every class pickles with its message and attributes (a sweep's worker process sends its
+errors back to the parent; an error that does not unpickle there breaks the whole pool).
+Warnings derive from :class:`MpcteleopWarning`; the command line prints them as
+``mpcteleop: warning: ...``.
 """
 
 from __future__ import annotations
@@ -12,7 +17,9 @@ __all__ = [
     "CacheWarning",
     "ConfigError",
     "FormatError",
+    "InputWarning",
     "MpcteleopError",
+    "MpcteleopWarning",
     "ProtocolError",
     "ScenarioError",
 ]
@@ -34,6 +41,11 @@ class FormatError(MpcteleopError, ValueError):
         super().__init__(f"{where}: {message}")
         self.path = path
         self.line = line
+        self.message = message
+
+    def __reduce__(self) -> tuple[type[FormatError], tuple[object, int | None, str]]:
+        # The default rebuilds from ``args`` (one string): that fails for three parameters.
+        return (type(self), (self.path, self.line, self.message))
 
 
 class ScenarioError(MpcteleopError, ValueError):
@@ -45,7 +57,16 @@ class CacheError(MpcteleopError):
     that cannot be written); the message names the folder and the setting that chose it."""
 
 
-class CacheWarning(RuntimeWarning):
+class MpcteleopWarning(Warning):
+    """Base class of every warning the project gives on purpose."""
+
+
+class InputWarning(MpcteleopWarning, UserWarning):
+    """An input was read, but looks incomplete or empty (a map cut short inside its LINES
+    section, a map without walls): the run goes on, and the user is told."""
+
+
+class CacheWarning(MpcteleopWarning, RuntimeWarning):
     """The compiled-code cache falls back to another folder, or to compiling in every
     process, because the folder asked for cannot be written."""
 

@@ -32,21 +32,25 @@ stream; the times are U(2, 12) s. Every method of the case meets the same fault.
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
 
-from ..errors import ScenarioError
+from ..errors import InputWarning, ScenarioError
 from ..params import FaultParams, OperatorParams, SystemParams
 from ..sim.generator import GeneratedWorld, GeneratorParams, generate_world
 from ..sim.operators import CarelessOperator, Operator, PathOperator
+from ..sim.world import load_world
 
 __all__ = [
     "FAULT_KINDS",
     "Case",
     "OperatorSpec",
     "build_operator",
+    "check_maps",
     "draw_case",
     "draw_faults",
     "draw_operator",
@@ -165,6 +169,31 @@ def draw_case(
         fault, faults = draw_faults(rng)
         case = replace(case, fault=fault, faults=faults)
     return case
+
+
+def check_maps(maps: Sequence[str]) -> None:
+    """Read every map a sweep may draw, before any run: a bad one is refused up front.
+
+    A map that fails in a worker would fail every case that draws it, one run at a time;
+    read here it stops the sweep with one message naming the file and the line.
+
+    Raises
+    ------
+    FormatError
+        For a map that cannot be read or parsed (naming the file and the line).
+    ScenarioError
+        For a map without walls: there is nothing to generate a case in.
+    """
+    for path in maps:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", InputWarning)
+            world = load_world(path)
+        if world.walls.shape[0] == 0:
+            raise ScenarioError(
+                f"{path}: the map has no walls (no LINES rows); drop it from --maps"
+            )
+        for w in caught:  # the warnings of a map that is kept
+            warnings.warn(w.message, w.category, stacklevel=2)
 
 
 def build_operator(spec: OperatorSpec, world: GeneratedWorld, params: SystemParams) -> Operator:

@@ -18,6 +18,7 @@ from typing import Literal
 
 import numpy as np
 
+from .._input import read_npz
 from ..avoidance.base import Observation
 from ..config import params_from_mapping, params_to_dict
 from ..errors import FormatError
@@ -91,11 +92,7 @@ def load_problems(path: str | Path) -> Recording:
         If the file is not such a recording (naming the file and what is wrong).
     """
     p = Path(path)
-    try:
-        with np.load(p, allow_pickle=False) as z:
-            data = {name: z[name] for name in z.files}
-    except (OSError, ValueError) as exc:
-        raise FormatError(p, None, f"not a numpy archive: {exc}") from None
+    data = read_npz(p)  # FormatError for any archive numpy, zipfile or zlib cannot read
     try:
         meta = json.loads(str(data["meta"]))
         if meta.get("version") != FORMAT_VERSION:

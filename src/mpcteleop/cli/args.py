@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from .._input import implausible_pose
 from ..config import DEFAULT_PRESET, PRESETS, load_params, preset
 from ..errors import ConfigError
 from ..params import SystemParams
@@ -71,7 +72,9 @@ def positive_int(text: str) -> int:
 
 
 def start_pose(text: str) -> tuple[float, float, float]:
-    """``X,Y,THETA_DEG`` [m, m, deg] as (x [m], y [m], theta [rad]), every entry finite."""
+    """``X,Y,THETA_DEG`` [m, m, deg] as (x [m], y [m], theta [rad]), checked as a file's
+    poses are (:func:`mpcteleop._input.implausible_pose`: finite, within 10 km, a plausible
+    heading). Whether the footprint fits there is checked with the world."""
     parts = text.split(",")
     try:
         x, y, theta_deg = (float(v) for v in parts)
@@ -81,6 +84,9 @@ def start_pose(text: str) -> tuple[float, float, float]:
         ) from None
     if not all(math.isfinite(v) for v in (x, y, theta_deg)):
         raise argparse.ArgumentTypeError(f"X, Y and THETA_DEG must be finite, got {text!r}")
+    problem = implausible_pose(x, y, math.radians(theta_deg))
+    if problem is not None:
+        raise argparse.ArgumentTypeError(f"{problem}, got {text!r}")
     return (x, y, math.radians(theta_deg))
 
 

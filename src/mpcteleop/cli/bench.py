@@ -166,6 +166,10 @@ def run_bench_closed_loop(args: argparse.Namespace) -> int:
         print("bench: no .map files found, world kind 'map' dropped", file=sys.stderr)
     if not kinds:
         raise ConfigError("no world kinds left to draw from")
+    if "map" in kinds:
+        from ..bench.cases import check_maps
+
+        check_maps(maps)
     config = SweepConfig(
         runs=args.runs,
         methods=tuple(methods),

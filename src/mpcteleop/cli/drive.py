@@ -112,7 +112,8 @@ def run_drive(args: argparse.Namespace) -> int:
     worlds: dict[str, WorldChoice] = {name: WorldChoice(scenario=name) for name in SCENARIOS}
     if args.world is not None:
         first = WorldChoice(world_file=args.world, start_deg=args.start)
-        _, _, label = resolve_world(first.spec())  # errors name the file, before serving
+        # Errors name the file, or the start pose and the wall it overlaps, before serving.
+        _, _, label = resolve_world(first.spec(), params)
         label = label if label not in worlds else f"{label} ({Path(args.world).name})"
         worlds = {label: first, **worlds}
     else:
@@ -120,6 +121,7 @@ def run_drive(args: argparse.Namespace) -> int:
         if label not in SCENARIOS:
             raise ConfigError(f"--scenario {label!r}: unknown; known: {', '.join(SCENARIOS)}")
         worlds[label] = WorldChoice(scenario=label, start_deg=args.start)
+        resolve_world(worlds[label].spec(), params)  # a --start inside a wall, before serving
     preset_args = ["--preset", args.preset] + (["--params", args.params] if args.params else [])
     live = _live_view(args, params)
     setup = DriveSetup(

@@ -35,6 +35,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._input import read_npz
 from ..errors import FormatError
 from ..geometry import FloatArray
 from ..outputs import json_text, output_dir
@@ -112,14 +113,15 @@ def _load(args: argparse.Namespace) -> tuple[FloatArray, FloatArray | None, str]
         f = path / "trace.npz" if path.is_dir() else path
         if not f.is_file():
             raise FormatError(f, None, "no such trace file")
-        try:
-            with np.load(f, allow_pickle=False) as z:
-                if "sonar_points" not in z:
-                    raise FormatError(f, None, "the trace has no 'sonar_points' array")
-                frames = np.asarray(z["sonar_points"], dtype=float)
-                walls = np.asarray(z["walls"], dtype=float).reshape(-1, 4) if "walls" in z else None
-        except (OSError, ValueError) as exc:
-            raise FormatError(f, None, f"cannot read the trace: {exc}") from None
+        z = read_npz(f)
+        if "sonar_points" not in z:
+            raise FormatError(f, None, "the trace has no 'sonar_points' array")
+        frames = np.asarray(z["sonar_points"], dtype=float)
+        walls = z.get("walls")
+        if walls is not None:
+            if walls.ndim != 2 or walls.shape[1] != 4:
+                raise FormatError(f, None, f"'walls' must be (W, 4), got {walls.shape}")
+            walls = np.asarray(walls, dtype=float)
         if frames.ndim != 3 or frames.shape[2] != 2:
             raise FormatError(f, None, f"'sonar_points' must be (M, n, 2), got {frames.shape}")
         return frames[: args.max_scans], walls, "trace"

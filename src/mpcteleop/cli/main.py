@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Sequence
+from typing import Any, TextIO
 
-from ..errors import MpcteleopError
+from ..errors import MpcteleopError, MpcteleopWarning
 from .bench import add_bench_closed_loop_parser
 from .compile import add_compile_parser
 from .drive import add_drive_parser
@@ -49,12 +51,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: TextIO | None = None,
+    line: str | None = None,
+    *,
+    _default: Any = warnings.showwarning,
+) -> None:
+    """The project's warnings in the command's style (``mpcteleop: warning: ...``, the
+    message names the file); any other warning as Python shows it."""
+    if issubclass(category, MpcteleopWarning):
+        print(f"mpcteleop: warning: {message}", file=file or sys.stderr)
+    else:
+        _default(message, category, filename, lineno, file, line)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mpcteleop`` command."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        code: int = args.func(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            code: int = args.func(args)
     except MpcteleopError as exc:
         print(f"mpcteleop: error: {exc}", file=sys.stderr)
         return 2

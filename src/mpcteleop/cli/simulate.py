@@ -131,7 +131,7 @@ def _live_view(args: argparse.Namespace, spec: Any, params: Any) -> Any:
     from ..sim.session import resolve_world
 
     host, port = parse_address(args.foxglove)
-    world, _, _ = resolve_world(spec)
+    world, _, _ = resolve_world(spec, params)
     live = LiveView(params, world.walls, host=host, port=port)
     print(f"serving the run to Foxglove at ws://{live.address}", file=sys.stderr)
     return live

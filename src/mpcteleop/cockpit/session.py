@@ -34,7 +34,7 @@ from ..params import SystemParams
 from ..report.run_folder import write_run
 from ..sim.loop import RunInfo, Simulation
 from ..sim.operators import write_hand_csv
-from ..sim.session import RunSpec, resolve_world
+from ..sim.session import RunSpec, resolve_world, world_manifest
 from ..sim.snapshot import Snapshot
 from ..sim.world import World
 from .coupling import CouplingGains, CouplingOperator
@@ -163,7 +163,7 @@ class DriveSession:
     def _build(self) -> None:
         """A fresh simulation of the chosen world and assistance, at the start pose."""
         setup = self.setup
-        world, _, label = resolve_world(setup.worlds[self.world_name].spec())
+        world, _, label = resolve_world(setup.worlds[self.world_name].spec(), setup.params)
         assist = make_assist(self.assist_name, setup.params)
         info = RunInfo(scenario=label, assist=self.assist_name, operator="cockpit", seed=setup.seed)
         keep = None if self._recording else round(_KEEP_S / setup.params.sim.tick_s)
@@ -268,6 +268,7 @@ class DriveSession:
         sim = self._sim
         assert sim is not None
         trace = sim.trace()
+        trace.manifest.update(world_manifest(sim.world))
         sim.keep_last(round(_KEEP_S / self.setup.params.sim.tick_s))
         self._recording = False
         choice = self.setup.worlds[self.world_name]

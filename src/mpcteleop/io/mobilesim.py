@@ -10,7 +10,10 @@ does the same). :class:`~mpcteleop.errors.FormatError`, with the line number, is
 a malformed row of LINES or DATA or a malformed Cairn; for a coordinate that is not finite
 or lies beyond :data:`~mpcteleop._input.MAX_COORDINATE_M` (10 km, 1e7 mm); for a
 ``NumLines`` or ``NumPoints`` header that disagrees with the rows of its section (a file cut
-short loses walls silently otherwise); and for a file that is not UTF-8 text.
+short loses walls silently otherwise); and for a file that is not UTF-8 text. Without a
+``NumLines`` header a cut cannot be proved, so a file that ends inside its LINES section (no
+DATA or other section after it, as every map ARIA writes has) is read with an
+:class:`~mpcteleop.errors.InputWarning`, as is a map without any wall.
 """
 
 from __future__ import annotations
@@ -18,13 +21,14 @@ from __future__ import annotations
 import math
 import os
 import shlex
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .._input import MAX_ANGLE_RAD, MAX_COORDINATE_M, first_implausible, read_text
-from ..errors import FormatError
+from ..errors import FormatError, InputWarning
 from ..geometry import FloatArray
 
 __all__ = ["Cairn", "MobileSimMap", "parse_map", "read_map", "write_map"]
@@ -47,12 +51,15 @@ class MobileSimMap:
     points : (N, 2) laser points of the DATA section [m]
     home : the first ``RobotHome`` cairn as (x [m], y [m], theta [rad]), or None
     cairns : every cairn as (kind, x [m], y [m], theta [rad], name), in file order
+    line_numbers : the line of the file that holds each wall (M,), 1-based; empty for a map
+        not read from a file
     """
 
     lines: FloatArray = field(default_factory=lambda: np.zeros((0, 4)))
     points: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     home: tuple[float, float, float] | None = None
     cairns: list[Cairn] = field(default_factory=list)
+    line_numbers: tuple[int, ...] = ()
 
 
 def read_map(path: str | os.PathLike[str]) -> MobileSimMap:
@@ -123,14 +130,41 @@ def _check_counts(
             )
 
 
+def _warn_if_incomplete(
+    walls: int, declared: dict[str, tuple[int, int]], last_section: str, source: object
+) -> None:
+    """An :class:`InputWarning` for a map that may have lost walls unseen (module notes)."""
+    if walls == 0:
+        warnings.warn(
+            f"{source}: the map has no walls (its LINES section is empty or missing)",
+            InputWarning,
+            stacklevel=3,
+        )
+    elif last_section == "LINES" and "NumLines:" not in declared:
+        warnings.warn(
+            f"{source}: the file ends inside its LINES section, with no NumLines header to "
+            f"check it against: it may be cut short ({walls} walls read)",
+            InputWarning,
+            stacklevel=3,
+        )
+
+
 def parse_map(text: str, source: object = "<string>") -> MobileSimMap:
-    """Parse the text of a ``.map`` file; ``source`` names it in errors."""
+    """Parse the text of a ``.map`` file; ``source`` names it in errors and warnings.
+
+    Warns
+    -----
+    InputWarning
+        For a map without walls, or one that ends inside LINES without a ``NumLines``
+        header (it may be cut short).
+    """
     raw = text.splitlines()
     first = next((i for i, s in enumerate(raw) if s.strip() and not s.lstrip().startswith(";")),
                  None)  # fmt: skip
     if first is None or not raw[first].strip().startswith("2D-Map"):
         raise FormatError(source, 1 if first is None else first + 1, "not a 2D-Map file")
     lines: list[list[float]] = []
+    line_numbers: list[int] = []
     points: list[list[float]] = []
     cairns: list[Cairn] = []
     declared: dict[str, tuple[int, int]] = {}  # count header -> (value, line)
@@ -146,6 +180,7 @@ def parse_map(text: str, source: object = "<string>") -> MobileSimMap:
             continue
         if section == "LINES":
             lines.append(_numbers(s.split(), 4, "a LINES row", source, lineno))
+            line_numbers.append(lineno)
         elif section == "DATA":
             points.append(_numbers(s.split(), 2, "a DATA row", source, lineno))
         elif section == "" and head[0] == "Cairn:":
@@ -160,12 +195,14 @@ def parse_map(text: str, source: object = "<string>") -> MobileSimMap:
         elif section == "" and not head[0].endswith(":"):
             raise FormatError(source, lineno, f"expected a 'Key:' header line, got {s[:40]!r}")
     _check_counts(declared, {"LINES": len(lines), "DATA": len(points)}, source)
+    _warn_if_incomplete(len(lines), declared, section, source)
     home = next(((c[1], c[2], c[3]) for c in cairns if c[0] == "RobotHome"), None)
     return MobileSimMap(
         lines=np.array(lines, dtype=float).reshape(-1, 4) * _MM,
         points=np.array(points, dtype=float).reshape(-1, 2) * _MM,
         home=home,
         cairns=cairns,
+        line_numbers=tuple(line_numbers),
     )
 
 

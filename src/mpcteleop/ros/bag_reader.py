@@ -7,9 +7,10 @@ it, or ``PointCloud2`` with float ``x``, ``y`` fields), and the hand force
 Stamps are the messages' header stamps (the bag's receive time for the unstamped Twist).
 
 Every problem a user can fix is a :class:`~mpcteleop.errors.BagError` naming the bag and
-the topic: a missing topic (with the topics the bag has), a wrong type, a stamp earlier
-than the one before it (with its index), a bag that cannot be read to its end (the
-message count reached, the storage's own message).
+the topic: a file or folder that is not a bag (another suffix, a folder without
+``metadata.yaml``, contents rosbags cannot parse), a missing topic (with the topics the bag
+has), a wrong type, a stamp earlier than the one before it (with its index), a bag that
+cannot be read to its end (the message count reached, the storage's own message).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ _SONAR_TYPES = ("sensor_msgs/msg/PointCloud", "sensor_msgs/msg/PointCloud2")
 _FORCE_TYPES = ("geometry_msgs/msg/WrenchStamped",)
 _CMD_TYPES = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
 _PC2_FLOATS = {7: "f4", 8: "f8"}  # sensor_msgs/PointField FLOAT32, FLOAT64
+_BAG_SUFFIXES = (".bag", ".mcap", ".db3")  # the files rosbags' AnyReader opens by themselves
 
 
 @dataclass(frozen=True)
@@ -73,12 +75,21 @@ def open_reader(path: str | Path) -> AnyReader:
     p = Path(path)
     if not p.exists():
         raise BagError(f"{p}: no such bag")
-    reader = AnyReader([p], default_typestore=ros2_typestore())
+    if p.is_dir() and not (p / "metadata.yaml").is_file():
+        held = ", ".join(sorted(f.name for f in p.iterdir())[:5]) or "nothing"
+        raise BagError(f"{p}: not a rosbag2 folder (no metadata.yaml; it holds {held})")
+    if p.is_file() and p.suffix not in _BAG_SUFFIXES:
+        raise BagError(
+            f"{p}: not a bag (a ROS 1 bag is a .bag file, a rosbag2 bag a folder with "
+            "metadata.yaml or one .mcap or .db3 file)"
+        )
     try:
+        # Constructing the reader already reads (a rosbag2 folder's metadata.yaml).
+        reader = AnyReader([p], default_typestore=ros2_typestore())
         reader.open()
     except Exception as exc:  # rosbags raises several kinds for files it cannot parse
         files = [p] if p.is_file() else sorted(f for f in p.iterdir() if f.suffix != ".yaml")
-        ends = ", ".join(f"{f.name} ends at byte {f.stat().st_size}" for f in files)
+        ends = ", ".join(f"{f.name} ends at byte {f.stat().st_size}" for f in files) or "none"
         raise BagError(
             f"{p}: cannot be read as a bag ({ends}; truncated or not a bag?): {exc}"
         ) from None

@@ -25,6 +25,7 @@ import numpy as np
 from .. import __version__
 from ..avoidance.base import STATUS_NAMES, Assistance
 from ..config import params_to_dict
+from ..errors import BagError
 from ..outputs import json_text
 from ..params import SystemParams
 from .bag_reader import Recording, open_reader, read_recording
@@ -101,7 +102,16 @@ def _write_bag(sink: BagSink, bag: Path, res: OpenLoopResult) -> int:
         for topic in _ADDED:
             sink.add_topic(topic, TOPICS[topic])
         count = 0
-        for conn, ns, raw in reader.messages():
+        it = reader.messages()
+        while True:
+            try:
+                conn, ns, raw = next(it)
+            except StopIteration:
+                break
+            except Exception as exc:  # a chunk of a topic the replay did not read is corrupt
+                raise BagError(
+                    f"{bag}: cannot be copied past message {count} (truncated or corrupt): {exc}"
+                ) from None
             if conn.topic not in _ADDED:
                 sink.write(conn.topic, ns, raw)
                 count += 1

@@ -6,6 +6,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -18,7 +19,7 @@ from .operators import CarelessOperator, Operator, PathOperator, ReplayOperator,
 from .scenarios import get_scenario
 from .snapshot import Snapshot
 from .trace import Trace
-from .world import World, load_world
+from .world import World, check_start, load_world
 
 __all__ = [
     "RunSpec",
@@ -27,6 +28,7 @@ __all__ = [
     "make_operator",
     "resolve_world",
     "simulate",
+    "world_manifest",
 ]
 
 
@@ -76,13 +78,25 @@ def check_seed(seed: int, name: str = "seed") -> None:
         raise ConfigError(f"{name} {seed!r}: must be a non-negative integer")
 
 
-def resolve_world(spec: RunSpec) -> tuple[World, float, str]:
-    """The world, the default duration and the label of a run."""
-    world, duration, label, _ = _resolve(spec)
+def resolve_world(spec: RunSpec, params: SystemParams) -> tuple[World, float, str]:
+    """The world, the default duration and the label of a run.
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown scenario, a world without a start pose, or a start pose that is
+        implausible or puts the footprint (``params.robot.radius_m``) into a wall
+        (:func:`~mpcteleop.sim.world.check_start`).
+    FormatError
+        For a world file that cannot be read.
+    """
+    world, duration, label, _ = _resolve(spec, params)
     return world, duration, label
 
 
-def _resolve(spec: RunSpec) -> tuple[World, float, str, OperatorParams | None]:
+def _resolve(
+    spec: RunSpec, params: SystemParams
+) -> tuple[World, float, str, OperatorParams | None]:
     if (spec.scenario is None) == (spec.world_file is None):
         raise ScenarioError("give exactly one of a scenario name or a world file")
     if spec.scenario is not None:
@@ -92,15 +106,36 @@ def _resolve(spec: RunSpec) -> tuple[World, float, str, OperatorParams | None]:
         world = load_world(str(spec.world_file))
         duration, label, operator = 30.0, world.name, None
     if spec.start is not None:
-        if not all(math.isfinite(v) for v in spec.start):
-            raise ScenarioError(f"start pose {spec.start}: every entry must be finite")
-        world = world.with_start(np.asarray(spec.start, dtype=float))
+        world = world.with_start(np.asarray(spec.start, dtype=float), origin="--start")
     if world.start is None:
         raise ScenarioError(
             f"world {spec.world_file} has no start pose (no Cairn: RobotHome); "
             "pass --start X,Y,THETA_DEG"
         )
+    check_start(world, params.robot.radius_m)
     return world, duration, label, operator
+
+
+def world_manifest(world: World) -> dict[str, Any]:
+    """The manifest's record of what a run started from.
+
+    ``world_file``: ``{path, sha256}`` of the world file (None for a built-in scenario);
+    ``start``: the start pose ``{x_m, y_m, theta_rad}`` and its ``source``
+    (``--start``, ``Cairn: RobotHome``, ``start`` for a world file's key, ``scenario``).
+    """
+    file = world.file
+    start = world.start
+    return {
+        "world_file": None if file is None else {"path": file.path, "sha256": file.sha256},
+        "start": None
+        if start is None
+        else {
+            "x_m": float(start[0]),
+            "y_m": float(start[1]),
+            "theta_rad": float(start[2]),
+            "source": world.start_origin or "scenario",
+        },
+    }
 
 
 def make_operator(spec: str, world: World, params: SystemParams) -> Operator:
@@ -138,7 +173,7 @@ def simulate(
     ``observer`` is shown the run as it goes (see :func:`~mpcteleop.sim.loop.run`).
     """
     check_seed(spec.seed)
-    world, default_duration, label, operator_params = _resolve(spec)
+    world, default_duration, label, operator_params = _resolve(spec, params)
     duration = spec.duration_s if spec.duration_s is not None else default_duration
     check_duration(duration, params, assisted=spec.assist != "none")
     if operator_params is not None:
@@ -146,7 +181,7 @@ def simulate(
     operator = make_operator(spec.operator, world, params)
     assist = assist_override if assist_override is not None else make_assist(spec.assist, params)
     info = RunInfo(scenario=label, assist=spec.assist, operator=spec.operator, seed=spec.seed)
-    return run(
+    trace = run(
         world,
         params,
         assist,
@@ -157,3 +192,5 @@ def simulate(
         progress=progress,
         observer=observer,
     )
+    trace.manifest.update(world_manifest(world))
+    return trace

@@ -19,12 +19,18 @@ Two file formats are read:
 Unknown keys and malformed values raise :class:`~mpcteleop.errors.FormatError` naming the
 file and the key (``start``, ``walls[3]``, ``path[2]``...), or the line of a syntax error:
 ``start`` must be exactly 3 numbers, ``goal`` and each waypoint 2, each wall 4, all finite,
-coordinates within :data:`~mpcteleop._input.MAX_COORDINATE_M` (10 km). A file that is not
-UTF-8 text is named with the line and byte offset of the first bad byte.
+coordinates within :data:`~mpcteleop._input.MAX_COORDINATE_M` (10 km). A key given twice is
+an error naming it (and, in YAML, its line). A file that is not UTF-8 text is named with the
+line and byte offset of the first bad byte.
+
+A world read from a file remembers it (:class:`WorldFile`: the path and the SHA-256 of the
+bytes parsed, for the run's manifest) and, for a ``.map``, the line of each wall, so that
+:func:`check_start` can say which wall a start pose overlaps and where it is written.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -35,18 +41,49 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .._input import MAX_ANGLE_RAD, MAX_COORDINATE_M, first_implausible, read_text
-from ..errors import FormatError
-from ..geometry import FloatArray
+from .._input import (
+    MAX_ANGLE_RAD,
+    MAX_COORDINATE_M,
+    decode_text,
+    first_implausible,
+    implausible_pose,
+    load_yaml,
+    read_bytes,
+    sha256_hex,
+)
+from ..errors import FormatError, ScenarioError
+from ..geometry import FloatArray, point_segment_distance
 
-__all__ = ["World", "load_world", "world_from_mapping", "world_to_mapping"]
+__all__ = [
+    "World",
+    "WorldFile",
+    "check_start",
+    "load_world",
+    "world_from_mapping",
+    "world_to_mapping",
+]
 
 _KEYS = {"name", "walls", "start", "goal", "path", "description"}
 
 
+@dataclass(frozen=True, slots=True)
+class WorldFile:
+    """The file a world was read from: its path (absolute) and the SHA-256 of its bytes."""
+
+    path: str
+    sha256: str
+
+
 @dataclass(frozen=True)
 class World:
-    """A static world. ``start`` is (x [m], y [m], theta [rad]) or None if the file has none."""
+    """A static world. ``start`` is (x [m], y [m], theta [rad]) or None if the file has none.
+
+    ``file`` is the file it was read from (None for a world built in code); ``wall_lines``
+    the 1-based line of each wall in that file, where the format has one wall a line (a
+    ``.map``), else empty; ``start_origin`` says where the start pose came from
+    (``Cairn: RobotHome``, ``start`` for the key of a world file, ``--start``; empty: the
+    world's own), for messages and the manifest.
+    """
 
     name: str
     walls: FloatArray  # (M, 4) [m]
@@ -55,18 +92,22 @@ class World:
     path: FloatArray | None = None  # (K, 2)
     description: str = ""
     points: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))  # map DATA, if any
+    file: WorldFile | None = None
+    wall_lines: tuple[int, ...] = ()
+    start_origin: str = ""
 
-    def with_start(self, start: FloatArray) -> World:
-        """This world with its start pose replaced by ``start`` (3,) [m, m, rad]."""
-        return World(
-            name=self.name,
-            walls=self.walls,
-            start=np.asarray(start, dtype=float),
-            goal=self.goal,
-            path=self.path,
-            description=self.description,
-            points=self.points,
-        )
+    def with_start(self, start: FloatArray, origin: str = "") -> World:
+        """This world with its start pose replaced by ``start`` (3,) [m, m, rad], given by
+        ``origin`` (``--start``...)."""
+        return dataclasses.replace(self, start=np.asarray(start, dtype=float), start_origin=origin)
+
+    def wall_origin(self, i: int) -> str:
+        """Where wall ``i`` comes from: ``office.map:57``, ``world.yaml walls[3]``..."""
+        if self.file is not None and len(self.wall_lines) == self.walls.shape[0]:
+            return f"{self.file.path}:{self.wall_lines[i]}"
+        if self.file is not None:
+            return f"{self.file.path} walls[{i}]"
+        return f"wall {i} of the world {self.name!r}"
 
     def bounds(self, margin: float = 0.5) -> tuple[float, float, float, float]:
         """(xmin, xmax, ymin, ymax) of the walls, start and path, with a margin [m]."""
@@ -80,6 +121,50 @@ class World:
         x = np.concatenate(xs)
         y = np.concatenate(ys)
         return (x.min() - margin, x.max() + margin, y.min() - margin, y.max() + margin)
+
+
+def check_start(world: World, radius_m: float) -> None:
+    """Refuse a start pose that is implausible or puts the robot's footprint into a wall.
+
+    The footprint is the disc of ``radius_m`` (``robot.radius_m``) about the pose; a start
+    whose centre lies closer than that to a wall would begin the run in contact, and every
+    clearance and collision figure of the run would measure the start, not the driving.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the pose and where it came from (``world.start_origin``) and, for an
+        overlap, the nearest wall's end points [m] and where it is written
+        (:meth:`World.wall_origin`).
+    """
+    if world.start is None:
+        return
+    x, y, theta = (float(v) for v in world.start)
+    what = _start_label(world)
+    problem = implausible_pose(x, y, theta)
+    if problem is not None:
+        raise ScenarioError(f"{what} ({x:g}, {y:g}, {theta:g} rad): {problem}")
+    if world.walls.shape[0] == 0:
+        return
+    d = point_segment_distance(np.array([[x, y]]), world.walls)[0]
+    i = int(np.argmin(d))
+    if d[i] < radius_m:
+        x1, y1, x2, y2 = (float(v) for v in world.walls[i])
+        raise ScenarioError(
+            f"{what} ({x:g} m, {y:g} m, {math.degrees(theta):g} deg): the robot's footprint "
+            f"(robot.radius_m = {radius_m:g} m) overlaps the wall ({x1:g}, {y1:g})-({x2:g}, "
+            f"{y2:g}) m of {world.wall_origin(i)}: its centre is {d[i]:.3f} m from it; start "
+            f"at least {radius_m:g} m from every wall"
+        )
+
+
+def _start_label(world: World) -> str:
+    """``--start``, or ``the start pose of FILE (Cairn: RobotHome)``..., for messages."""
+    origin = world.start_origin
+    if origin.startswith("--"):
+        return origin
+    where = world.file.path if world.file is not None else repr(world.name)
+    return f"the start pose of {where}" + (f" ({origin})" if origin else "")
 
 
 def _number(value: Any, key: str, path: object) -> float:
@@ -195,12 +280,23 @@ def world_to_mapping(world: World) -> dict[str, Any]:
 
 
 def load_world(path: str | Path) -> World:
-    """Read a world file: ``.yaml``/``.yml``/``.json`` (this module's format) or ``.map``."""
-    path = Path(path)
-    if path.suffix == ".map":
-        from ..io.mobilesim import read_map
+    """Read a world file: ``.yaml``/``.yml``/``.json`` (this module's format) or ``.map``.
 
-        m = read_map(path)
+    Warns
+    -----
+    InputWarning
+        For a ``.map`` that has no walls or may be cut short (see :mod:`mpcteleop.io.mobilesim`).
+    """
+    path = Path(path)
+    if path.suffix not in (".json", ".yaml", ".yml", ".map"):
+        raise FormatError(path, None, "unknown world format (use .yaml, .yml, .json or .map)")
+    data = read_bytes(path)
+    text = decode_text(data, path)
+    file = WorldFile(path=str(path.resolve()), sha256=sha256_hex(data))
+    if path.suffix == ".map":
+        from ..io.mobilesim import parse_map
+
+        m = parse_map(text, source=path)
         start = None if m.home is None else np.asarray(m.home, dtype=float)
         return World(
             name=path.stem,
@@ -208,21 +304,42 @@ def load_world(path: str | Path) -> World:
             start=start,
             points=np.asarray(m.points, dtype=float).reshape(-1, 2),
             description=f"MobileSim map {path.name}",
+            file=file,
+            wall_lines=m.line_numbers,
+            start_origin="Cairn: RobotHome",
         )
-    if path.suffix not in (".json", ".yaml", ".yml"):
-        raise FormatError(path, None, "unknown world format (use .yaml, .yml, .json or .map)")
-    return world_from_mapping(_parse(path, read_text(path)), path.stem, path)
+    world = world_from_mapping(_parse(path, text), path.stem, path)
+    return dataclasses.replace(world, file=file, start_origin="start")
+
+
+def _unique_pairs(path: Path) -> Any:
+    """A JSON ``object_pairs_hook`` that refuses a key given twice in one object."""
+
+    def hook(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for key, value in pairs:
+            if key in out:
+                raise FormatError(path, None, f"key {key!r} given twice in one object")
+            out[key] = value
+        return out
+
+    return hook
 
 
 def _parse(path: Path, text: str) -> Mapping[str, Any]:
     """The mapping of a JSON or YAML world file, or a FormatError naming the line."""
     try:
-        data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+        if path.suffix == ".json":
+            data = json.loads(text, object_pairs_hook=_unique_pairs(path))
+        else:
+            data = load_yaml(text)
     except json.JSONDecodeError as exc:
         raise FormatError(path, exc.lineno, exc.msg) from None
     except yaml.YAMLError as exc:
         problem = getattr(exc, "problem", None) or str(exc)
         raise FormatError(path, _yaml_line(exc, text), problem) from None
+    except FormatError:
+        raise
     except ValueError as exc:  # YAML builds dates itself: 2001-02-30 fails in datetime
         raise FormatError(path, None, f"invalid value: {exc}") from None
     except RecursionError:  # the parsers recurse once per nesting level
