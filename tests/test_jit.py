@@ -22,6 +22,7 @@ import sys
 import tempfile
 import textwrap
 import types
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -33,6 +34,7 @@ import mpcteleop
 from mpcteleop import _jit
 from mpcteleop._jit import COMPILED_MODULES, choose_cache, prune, requested_root, source_key
 from mpcteleop.avoidance.registry import ASSISTS
+from mpcteleop.errors import CacheWarning
 
 PACKAGE = Path(mpcteleop.__file__).resolve().parent
 _SETTINGS = ("MPCTELEOP_NUMBA_CACHE", "NUMBA_CACHE_DIR", "XDG_CACHE_HOME")
@@ -272,6 +274,53 @@ def test_an_existing_key_folder_prunes_nothing_and_counts_as_used(tmp_path: Path
     assert info.as_requested and _key_dirs(tmp_path) == set(old)
     newest = max(tmp_path.iterdir(), key=lambda p: p.stat().st_mtime)
     assert newest.name == old[0]  # the least recently used one is now the most recent
+
+
+# ---------------------------------------------------------------- corrupt cache files
+
+
+def _cube(x: float) -> float:
+    """A small kernel for the cache-file tests."""
+    return x * x * x
+
+
+@pytest.fixture
+def cube_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """A key folder of the test's own, used by every kernel compiled in the test."""
+    folder = tmp_path / "cache" / "0123456789abcdef"
+    folder.mkdir(parents=True)
+    info = _jit.CacheInfo(key=folder.name, requested=folder.parent,
+                          origin="MPCTELEOP_NUMBA_CACHE", folder=folder, writable=True)  # fmt: skip
+    monkeypatch.setattr(_jit, "cache_info", lambda: info)
+    return folder
+
+
+def _cache_warnings(caught: list[warnings.WarningMessage]) -> list[str]:
+    return [str(w.message) for w in caught if issubclass(w.category, CacheWarning)]
+
+
+@pytest.mark.parametrize("suffix", ["nbi", "nbc"], ids=["index", "data"])
+@pytest.mark.parametrize("content", [b"", b"not a pickle at all"], ids=["empty", "garbage"])
+def test_a_corrupt_cache_file_is_recompiled_and_rewritten_with_one_warning(
+    cube_cache: Path, suffix: str, content: bytes
+) -> None:
+    """A new dispatcher of the same function loads from the files, not from memory."""
+    first = _jit.jit(_cube)
+    assert first(1.5) == 3.375 and not first.stats.cache_hits
+    (corrupt,) = cube_cache.rglob(f"*.{suffix}")
+    corrupt.write_bytes(content)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        repaired = _jit.jit(_cube)
+        assert repaired(1.5) == 3.375
+    said = _cache_warnings(caught)
+    assert len(said) == 1 and str(corrupt) in said[0], said
+    assert not repaired.stats.cache_hits and corrupt.read_bytes() != content
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        loaded = _jit.jit(_cube)
+        assert loaded(-2.0) == -8.0
+    assert sum(loaded.stats.cache_hits.values()) == 1 and not _cache_warnings(caught)
 
 
 # ---------------------------------------------------------------- in a fresh process

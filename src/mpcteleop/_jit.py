@@ -28,6 +28,10 @@ Kernels are never written beside the sources: numba's own fallback, the source t
 The folder is chosen at the first compilation, not at import, so commands that compile
 nothing never touch it. Creating a key folder deletes the sibling key folders beyond the
 :data:`KEEP_KEYS` most recently used (each process marks its folder as used).
+
+The files in a key folder are numba's (:mod:`mpcteleop._numba_cache`): an index or data file
+that cannot be read back (empty, truncated, garbage) is a cache miss with one
+:class:`~mpcteleop.errors.CacheWarning` naming it, and is rewritten by the recompilation.
 """
 
 from __future__ import annotations
@@ -36,9 +40,7 @@ import contextlib
 import functools
 import hashlib
 import importlib
-import inspect
 import os
-import pickle
 import re
 import shutil
 import stat
@@ -54,6 +56,7 @@ import numba
 import numpy as np
 from numba.extending import register_jitable
 
+from ._numba_cache import KeyedCache
 from .errors import CacheWarning
 
 __all__ = [
@@ -300,79 +303,6 @@ def cache_info() -> CacheInfo:
     return info
 
 
-@functools.cache
-def _warn_unsaved(folder: str) -> None:
-    warnings.warn(
-        f"the compiled-code cache {folder} is read-only and lacks some kernels of these "
-        "sources: they are compiled for this process only; run `mpcteleop compile` with "
-        "write access to it",
-        CacheWarning,
-        stacklevel=3,
-    )
-
-
-_SourceFileMixin: Any = _numba_caching._SourceFileBackedLocatorMixin
-
-
-class _KeyedLocator(_SourceFileMixin, _numba_caching._CacheLocator):  # type: ignore[misc]
-    """numba's locator of one kernel's cache files: the key folder, then the kernel's module
-    folder inside the package. The only place looked at: numba's own locators would fall
-    back to the source tree's ``__pycache__``."""
-
-    def __init__(self, py_func: Callable[..., Any], py_file: str, folder: Path) -> None:
-        self._py_file = py_file
-        self._lineno = py_func.__code__.co_firstlineno
-        source_dir = Path(py_file).resolve().parent
-        try:
-            sub = Path(_PACKAGE.name) / source_dir.relative_to(_PACKAGE)
-        except ValueError:  # a kernel outside the package (a test's)
-            sub = Path(self.get_suitable_cache_subpath(py_file))
-        self._cache_path = str(folder / sub)
-
-    def get_cache_path(self) -> str:
-        return self._cache_path
-
-
-class _KeyedImpl(_numba_caching.CompileResultCacheImpl):  # type: ignore[misc]
-    """numba's cache of compile results with :class:`_KeyedLocator` as the only locator (the
-    base class's constructor tries numba's list of locators)."""
-
-    def __init__(self, py_func: Callable[..., Any], folder: Path) -> None:
-        source = inspect.getfile(py_func)
-        self._lineno = py_func.__code__.co_firstlineno
-        self._locator = _KeyedLocator(py_func, source, folder)
-        fullname = f"{Path(source).stem}.{py_func.__qualname__}"
-        self._filename_base = self.get_filename_base(fullname, getattr(sys, "abiflags", ""))
-
-
-class _KeyedCache(_numba_caching.Cache):  # type: ignore[misc]
-    """numba's per-kernel index and data files in the key folder; load-only when read-only.
-
-    A failure to read or write a cache file costs a compilation, never the run: the folder
-    may be pruned by a process of newer sources, or made read-only, while this one runs.
-    """
-
-    def __init__(self, py_func: Callable[..., Any], folder: Path, writable: bool) -> None:
-        # numba's constructor builds its implementation as self._impl_class(py_func).
-        self._impl_class = functools.partial(_KeyedImpl, folder=folder)
-        super().__init__(py_func)
-        self._folder = folder
-        self._writable = writable
-
-    def load_overload(self, sig: Any, target_context: Any) -> Any:
-        try:
-            return super().load_overload(sig, target_context)
-        except (OSError, EOFError, pickle.UnpicklingError):
-            return None
-
-    def save_overload(self, sig: Any, data: Any) -> None:
-        if not self._writable:
-            _warn_unsaved(str(self._folder))
-            return
-        with contextlib.suppress(OSError):
-            super().save_overload(sig, data)
-
-
 class _LazyCache(_numba_caching._Cache):  # type: ignore[misc]
     """A kernel's cache, opened at its first compilation: importing the package reads and
     writes no cache folder, and the folder is chosen once for all kernels."""
@@ -389,7 +319,7 @@ class _LazyCache(_numba_caching._Cache):  # type: ignore[misc]
             if info.folder is not None:
                 # OSError: no source file to stamp the entries with (a sourceless install)
                 with contextlib.suppress(OSError):
-                    opened = _KeyedCache(self._py_func, info.folder, info.writable)
+                    opened = KeyedCache(self._py_func, info.folder, info.writable)
             if not self._enabled:
                 opened.disable()
             self._opened = opened
