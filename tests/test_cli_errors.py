@@ -11,9 +11,12 @@ from typing import Any
 
 import pytest
 
+from mpcteleop._signature import SIGNATURE
+from mpcteleop.bench.closed_loop import SWEEP_FILES
 from mpcteleop.cli import build_parser
 from mpcteleop.cli import main as cli_main
 from mpcteleop.config import DEFAULT_PRESET, PRESETS
+from mpcteleop.outputs import write_signature
 
 SIMULATE = ("simulate", "--scenario", "wall", "--operator", "careless", "--quiet")
 SWEEP = ("bench", "closed-loop", "--methods", "none", "--kinds", "corridor", "--workers", "0")
@@ -118,11 +121,12 @@ def test_bench_closed_loop_rejects_bad_arguments(
 def test_corrupt_sweep_manifest_names_the_file(tmp_path: Path) -> None:
     out = tmp_path / "sweep"
     out.mkdir()
+    write_signature(out, "sweep", SWEEP_FILES)  # a sweep's folder, with a torn manifest
     manifest = out / "sweep.json"
     manifest.write_text('{"split": "train", "seed"')  # cut short
     _refused(_cli(*SWEEP_RUN, "--out", str(out)), f"{manifest}:1", "not a sweep manifest")
     assert manifest.read_text() == '{"split": "train", "seed"'
-    assert sorted(p.name for p in out.iterdir()) == ["sweep.json"]
+    assert sorted(p.name for p in out.iterdir()) == [SIGNATURE, "sweep.json"]
 
 
 @pytest.mark.parametrize(

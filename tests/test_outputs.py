@@ -6,11 +6,12 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -19,8 +20,10 @@ import pytest
 
 import mpcteleop.cli.lines as lines_cli
 import mpcteleop.report.run_folder as run_folder
+from mpcteleop._signature import SCHEMA, SIGNATURE
 from mpcteleop.bench.closed_loop import RESULTS, RunTask, SweepConfig, read_results, run_sweep
 from mpcteleop.bench.executors import InlineExecutor
+from mpcteleop.bench.summary import write_summary
 from mpcteleop.cli import main as cli_main
 from mpcteleop.errors import ConfigError, FormatError
 from mpcteleop.outputs import json_text, output_dir, output_file
@@ -63,17 +66,17 @@ def test_json_text_writes_null_for_non_finite_and_plain_numpy() -> None:
 
 def test_output_dir_keeps_the_previous_output_when_the_work_fails(tmp_path: Path) -> None:
     target = tmp_path / "run"
-    with output_dir(target, option="--out", force=False, marker="m") as tmp:
+    with output_dir(target, option="--out", force=False, kind="run") as tmp:
         (tmp / "m").write_text("first")
     before = _snapshot(target)
     with (
         pytest.raises(RuntimeError),
-        output_dir(target, option="--out", force=True, marker="m") as tmp,
+        output_dir(target, option="--out", force=True, kind="run") as tmp,
     ):
         (tmp / "m").write_text("second, half written")
         raise RuntimeError("the disk filled up")
     assert _snapshot(target) == before
-    with output_dir(target, option="--out", force=True, marker="m") as tmp:
+    with output_dir(target, option="--out", force=True, kind="run") as tmp:
         (tmp / "m").write_text("second")
     assert (target / "m").read_text() == "second"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
@@ -83,18 +86,160 @@ def test_output_dir_refuses_files_foreign_folders_and_existing_runs(tmp_path: Pa
     (tmp_path / "file").write_text("x")
     (tmp_path / "home").mkdir()
     (tmp_path / "home" / "thesis.pdf").write_text("precious")
-    (tmp_path / "run").mkdir()
-    (tmp_path / "run" / "m").write_text("old")
+    with output_dir(tmp_path / "run", option="--out", force=False, kind="run") as tmp:
+        (tmp / "m").write_text("old")
     cases = [("file", True, "is a file"), ("home", True, "not replaced, even with --force"),
              ("run", False, "use --force")]  # fmt: skip
     for name, force, message in cases:
         with (
             pytest.raises(ConfigError, match=message),
-            output_dir(tmp_path / name, option="--out", force=force, marker="m"),
+            output_dir(tmp_path / name, option="--out", force=force, kind="run"),
         ):
             raise AssertionError("the work must not start")
     assert (tmp_path / "home" / "thesis.pdf").read_text() == "precious"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "home", "run"]
+
+
+# -- signatures: --force replaces only what the command wrote ------------------------------
+
+
+def _extension(folder: Path) -> dict[str, bytes]:
+    """A browser extension's folder: it holds a manifest.json, and is no run."""
+    (folder / "icons").mkdir(parents=True)
+    (folder / "manifest.json").write_text('{"manifest_version": 3, "name": "tabs"}')
+    (folder / "background.js").write_text("chrome.tabs.onCreated.addListener(() => {});")
+    (folder / "icons" / "16.png").write_bytes(b"\x89PNG")
+    return _snapshot(folder)
+
+
+def test_simulate_force_leaves_a_folder_it_did_not_write(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    ext = tmp_path / "ext"
+    before = _extension(ext)
+    assert cli_main([*SIMULATE, "--out", str(ext), "--force"]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {ext}: not a run" in err and "it holds background.js" in err
+    assert "move it away" in err and "wall:" not in capsys.readouterr().out
+    assert _snapshot(ext) == before
+
+
+def test_a_run_with_a_foreign_file_is_refused_and_a_clean_one_replaced(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "run"
+    assert cli_main([*SIMULATE, "--out", str(out)]) == 0
+    (out / "notes.txt").write_text("the run where the robot stopped short")
+    before = _snapshot(out)
+    capsys.readouterr()
+    assert cli_main([*SIMULATE, "--seed", "3", "--out", str(out), "--force"]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {out}: holds notes.txt, which mpcteleop simulate did not write" in err
+    assert _snapshot(out) == before
+    (out / "notes.txt").unlink()
+    assert cli_main([*SIMULATE, "--seed", "3", "--out", str(out), "--force"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["seed"] == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def _refused(target: Path, kind: str, message: str) -> None:
+    with (
+        pytest.raises(ConfigError, match=re.escape(message)),
+        output_dir(target, option="--out", force=True, kind=kind),
+    ):
+        raise AssertionError("the work must not start")
+
+
+def test_force_refuses_a_nested_foreign_entry_another_kind_and_a_bad_signature(
+    tmp_path: Path,
+) -> None:
+    target = tmp_path / "report"
+    with output_dir(target, option="--out", force=False, kind="report") as tmp:
+        (tmp / "corridor").mkdir()
+        (tmp / "corridor" / "trace.npz").write_bytes(b"npz")
+        (tmp / "report.md").write_text("# report")
+    (target / "corridor" / "notes.md").write_text("mine")
+    _refused(target, "report", "holds corridor/notes.md, which mpcteleop reproduce did not")
+    (target / "corridor" / "notes.md").unlink()
+    with output_dir(target, option="--out", force=True, kind="report") as tmp:
+        (tmp / "report.md").write_text("# the report again")  # all its own: replaced
+    assert sorted(p.name for p in target.iterdir()) == [SIGNATURE, "report.md"]
+    _refused(target, "run", "holds a report (of mpcteleop reproduce), not a run")
+    signature = target / SIGNATURE
+    signature.write_text(signature.read_text().replace(SCHEMA, "mpcteleop.output/9"))
+    _refused(target, "report", "has the schema 'mpcteleop.output/9'")
+    signature.write_text('{"tool": "mpcteleop", "schema"')
+    _refused(target, "report", f"its {SIGNATURE} cannot be read")
+    assert (target / "report.md").read_text() == "# the report again"
+
+
+def test_a_file_added_while_the_command_runs_keeps_the_old_output(tmp_path: Path) -> None:
+    target = tmp_path / "run"
+    with output_dir(target, option="--out", force=False, kind="run") as tmp:
+        (tmp / "m").write_text("old")
+    with (
+        pytest.raises(ConfigError, match="changed while this command ran"),
+        output_dir(target, option="--out", force=True, kind="run") as tmp,
+    ):
+        (tmp / "m").write_text("new")
+        (target / "notes.txt").write_text("written by the user meanwhile")
+    assert (target / "m").read_text() == "old" and (target / "notes.txt").is_file()
+
+
+# -- leftovers of killed commands ----------------------------------------------------------
+
+
+@pytest.fixture
+def pids() -> Iterator[tuple[int, int]]:
+    """A process that has ended and one that still runs (ended at the end of the test)."""
+    done = subprocess.run([sys.executable, "-c", "pass"], check=True)
+    assert done.returncode == 0
+    ended = subprocess.Popen([sys.executable, "-c", "pass"])
+    ended.wait()
+    running = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"])
+    try:
+        yield ended.pid, running.pid
+    finally:
+        running.kill()
+        running.wait()
+
+
+def test_leftovers_of_an_ended_process_are_removed_a_running_ones_kept(
+    tmp_path: Path, pids: tuple[int, int]
+) -> None:
+    ended, running = pids
+    target = tmp_path / "run"
+    dead = tmp_path / f".run.tmp-{ended}-0123abcd"
+    live = tmp_path / f".run.tmp-{running}-0123abcd"
+    dead_file = tmp_path / f".run.tmp-{ended}-89abcdef"
+    other = tmp_path / f".runs.tmp-{ended}-0123abcd"  # another target's: not this one
+    for folder in (dead, live, other):
+        folder.mkdir()
+        (folder / "trace.npz").write_bytes(b"half written")
+    dead_file.write_text("half")
+    with output_dir(target, option="--out", force=False, kind="run") as tmp:
+        (tmp / "m").write_text("new")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["run", live.name, other.name])
+
+
+def test_a_previous_output_moved_aside_by_an_ended_process_is_put_back(
+    tmp_path: Path, pids: tuple[int, int]
+) -> None:
+    ended, _ = pids
+    target = tmp_path / "run"
+    with output_dir(target, option="--out", force=False, kind="run") as tmp:
+        (tmp / "m").write_text("old")
+    aside = tmp_path / f".run.old-{ended}-0123abcd"
+    aside.mkdir()
+    target.rename(aside / "run")  # killed between moving it aside and the final rename
+    (tmp_path / f".run.tmp-{ended}-0123abcd").mkdir()
+    with (
+        pytest.raises(ConfigError, match="already holds a run"),
+        output_dir(target, option="--out", force=False, kind="run"),
+    ):
+        raise AssertionError("the work must not start")
+    assert (target / "m").read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
 def test_output_file_is_replaced_whole(tmp_path: Path) -> None:
@@ -209,11 +354,11 @@ def test_bench_solver_json_survives_a_failed_run(
 
 def test_reproduce_out_is_checked_before_the_work(tmp_path: Path) -> None:
     report = tmp_path / "rep"
-    report.mkdir()
-    (report / "report.md").write_text("an earlier report")
+    with output_dir(report, option="--out", force=False, kind="report") as tmp:
+        (tmp / "report.md").write_text("an earlier report")
     res = _cli("reproduce", "--quick", "--quiet", "--out", str(report))
     assert res.returncode == 2 and "already holds a report; use --force" in res.stderr
-    assert sorted(p.name for p in report.iterdir()) == ["report.md"]
+    assert sorted(p.name for p in report.iterdir()) == [SIGNATURE, "report.md"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
 
 
@@ -304,6 +449,28 @@ def test_interrupted_sweep_resumes_to_the_same_records(tmp_path: Path) -> None:
     repeated = run_sweep(config, InlineExecutor(), folder, progress=False, task_fn=_boom)
     assert repeated.records == straight.records and repeated.ran == 0
     assert [_strict(line) for line in _lines(folder)] == straight.records
+
+
+@pytest.mark.parametrize("what", ["a user's summary", "an earlier run"])
+def test_a_sweep_refuses_a_folder_that_is_not_a_sweeps(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], what: str
+) -> None:
+    folder = tmp_path / "out"
+    if what == "an earlier run":
+        assert cli_main([*SIMULATE, "--out", str(folder)]) == 0
+    else:
+        folder.mkdir()
+        (folder / "summary.md").write_text("# my notes on the sweep")
+    before = _snapshot(folder)
+    with pytest.raises(ConfigError, match=f"--out {re.escape(str(folder))}: .*not a sweep"):
+        run_sweep(_config(1), InlineExecutor(), folder, progress=False, task_fn=_boom)
+    with pytest.raises(ConfigError, match="not a sweep"):
+        write_summary([], ["none"], folder)
+    capsys.readouterr()
+    args = ["bench", "closed-loop", "--methods", "none", "--kinds", "corridor", "--runs", "1",
+            "--workers", "0", "--duration", "1", "--quiet", "--out", str(folder)]  # fmt: skip
+    assert cli_main(args) == 2 and "not a sweep" in capsys.readouterr().err
+    assert _snapshot(folder) == before
 
 
 def test_corrupt_sweep_manifest_is_a_format_error(tmp_path: Path) -> None:

@@ -8,8 +8,9 @@ case description. The sweep submits the tasks to an :class:`~.executors.Executor
 appends every finished record as one JSON line to ``results.jsonl``; started again on the
 same folder it skips the runs already there, so an interrupted sweep resumes. The folder's
 ``sweep.json`` holds the sweep's fixed settings; a different sweep in the same folder is an
-error. At the end :mod:`.summary` writes ``summary.json``, ``summary.md`` and
-``summary.png``.
+error, and so is a non-empty folder without a sweep's signature (:mod:`mpcteleop._signature`:
+the sweep writes into it, and must not overwrite a user's ``summary.md``). At the end
+:mod:`.summary` writes ``summary.json``, ``summary.md`` and ``summary.png``.
 
 Wall-clock quantities (:data:`TIMING_KEYS`) are the only fields that depend on the machine.
 """
@@ -29,10 +30,11 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from .._signature import SIGNATURE, clean_leftovers
 from ..avoidance.registry import make_assist
 from ..config import params_to_dict
 from ..errors import ConfigError, FormatError, ScenarioError
-from ..outputs import json_text, write_text_atomic
+from ..outputs import json_text, require_signature, write_signature, write_text_atomic
 from ..params import SystemParams
 from ..report.metrics import run_metrics
 from ..sim.generator import SPLIT_OFFSETS, GeneratorParams
@@ -46,6 +48,7 @@ __all__ = [
     "RunTask",
     "SweepConfig",
     "auto_duration_s",
+    "check_sweep_folder",
     "goal_metrics",
     "read_results",
     "run_sweep",
@@ -58,6 +61,8 @@ RESULTS = "results.jsonl"
 AUTO_BASE_S = 15.0  # of auto_duration_s [s]
 AUTO_SPEED_M_S = 0.2  # of auto_duration_s: below the operators' median speed [m/s]
 SWEEP = "sweep.json"
+#: Everything a sweep writes into its folder (with :mod:`.summary`), as its signature lists.
+SWEEP_FILES = [SWEEP, RESULTS, "summary.json", "summary.md", "summary.png"]
 
 
 @dataclass(frozen=True)
@@ -307,13 +312,34 @@ def _read_manifest(manifest: Path) -> Any:
         raise FormatError(manifest, None, f"cannot read the sweep manifest: {exc}") from None
 
 
-def _check_folder(out: Path, config: SweepConfig) -> None:
+def check_sweep_folder(out: str | Path, config: SweepConfig) -> None:
+    """Make ``out`` the folder of ``config``'s sweep, or refuse it, before any work.
+
+    An empty or new folder is signed as a sweep's and gets ``sweep.json``; a non-empty one
+    must carry a sweep's signature (other files in it are left alone: the sweep deletes
+    nothing) and the same fixed settings.
+
+    Raises
+    ------
+    ConfigError
+        naming ``--out`` and the folder: a file, cannot be created, not a sweep's folder,
+        or another sweep's
+    FormatError
+        when its ``sweep.json`` cannot be parsed
+    """
+    out = Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: is a file, not a folder; choose another --out")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
+    for name in (SIGNATURE, *SWEEP_FILES):  # a killed sweep's temporary files are no foreign
+        clean_leftovers(out / name)
+    if any(out.iterdir()):
+        require_signature(out, "--out", "sweep", exact=False)
+    else:
+        write_signature(out, "sweep", SWEEP_FILES)
     manifest = out / SWEEP
     fixed = json.loads(json_text(config.fixed()))
     if manifest.is_file():
@@ -352,7 +378,7 @@ def run_sweep(
     that raises is recorded with an ``error`` field and retried by the next resume.
     """
     out_dir = Path(out)
-    _check_folder(out_dir, config)
+    check_sweep_folder(out_dir, config)
     results = out_dir / RESULTS
     tasks = config.tasks()
     previous = read_results(results)

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from ..outputs import json_text, write_text_atomic
+from ..outputs import json_text, require_signature, write_text_atomic
 
 __all__ = ["MEANS", "RATES", "summarize", "t_interval", "wilson_interval", "write_summary"]
 
@@ -279,8 +279,16 @@ def _plot(summary: dict[str, Any], path: Path) -> None:
 def write_summary(
     records: Sequence[dict[str, Any]], methods: Sequence[str], out: str | Path
 ) -> dict[str, Any]:
-    """Write ``summary.json``, ``summary.md`` and ``summary.png`` into ``out``; return it."""
+    """Write ``summary.json``, ``summary.md`` and ``summary.png`` into ``out``; return it.
+
+    Raises
+    ------
+    ConfigError
+        when ``out`` is not a sweep's folder (its signature): a user's ``summary.md`` there
+        is not overwritten
+    """
     out_dir = Path(out)
+    require_signature(out_dir, "--out", "sweep", exact=False)
     summary = summarize(records, methods)
     write_text_atomic(out_dir / "summary.json", json_text(summary))
     write_text_atomic(out_dir / "summary.md", summary_markdown(summary))

@@ -127,7 +127,7 @@ def _maps(args: argparse.Namespace) -> tuple[str, ...]:
 def run_bench_closed_loop(args: argparse.Namespace) -> int:
     """Run the sweep ``args`` describes; print the summary table; return the exit code."""
     from ..avoidance.registry import ASSISTS, make_assist
-    from ..bench.closed_loop import SweepConfig, run_sweep, split_method
+    from ..bench.closed_loop import SweepConfig, check_sweep_folder, run_sweep, split_method
     from ..bench.executors import make_executor
     from ..bench.summary import summary_markdown, write_summary
     from ..params import SystemParams
@@ -178,6 +178,7 @@ def run_bench_closed_loop(args: argparse.Namespace) -> int:
         method_params=method_params,
         fault_share=args.fault_share,
     )
+    check_sweep_folder(args.out, config)  # before the workers start
     try:
         executor = make_executor(args.workers, args.scheduler)
     except ImportError as exc:

@@ -213,9 +213,7 @@ def _plot(out: Path, pts: FloatArray, segs: FloatArray, walls: FloatArray | None
 def run_lines(args: argparse.Namespace) -> int:
     """Run ``mpcteleop lines`` with parsed arguments; returns the exit status."""
     params = params_from_args(args)
-    with output_dir(
-        args.out, option="--out", force=args.force, marker="segments.json", what="segments"
-    ) as tmp:
+    with output_dir(args.out, option="--out", force=args.force, kind="segments") as tmp:
         frames, walls, label = _load(args)
         segs, metrics = _extract(frames, walls, label, args, params.mapper)
         rows = [dict(zip(("x1", "y1", "x2", "y2"), map(float, s), strict=True)) for s in segs]

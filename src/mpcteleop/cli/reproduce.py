@@ -48,9 +48,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
             bar.close()
 
     params = params_from_args(args)
-    with output_dir(
-        args.out, option="--out", force=args.force, marker="report.md", what="a report"
-    ) as tmp:
+    with output_dir(args.out, option="--out", force=args.force, kind="report") as tmp:
         reproduce(tmp, params, quick=args.quick, seed=args.seed, progress=progress)
     report = Path(args.out) / "report.md"
     print(f"wrote {report} and {report.with_suffix('.html')}")

@@ -64,9 +64,7 @@ def _replay(args: argparse.Namespace) -> int:
         force_topic=args.force_topic,
         cmd_topic=args.cmd_topic,
     )
-    with output_dir(
-        args.out, option="--out", force=args.force, marker="replay.json", what="a replay"
-    ) as tmp:
+    with output_dir(args.out, option="--out", force=args.force, kind="replay") as tmp:
         summary: dict[str, Any] = replay_bag(
             args.bag, tmp, params, assist, options, preset=args.preset
         )

@@ -5,13 +5,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
-from ..errors import ConfigError
-from ..outputs import output_dir
+from ..outputs import check_output_dir, output_dir
 from .args import (
     add_force_option,
     add_params_options,
@@ -88,10 +86,10 @@ def run_simulate(args: argparse.Namespace) -> int:
         ros_imports("rosbags")
     if args.foxglove is not None:
         ros_imports("foxglove")
-    if args.bag is not None and Path(args.bag).exists() and not args.force:
-        raise ConfigError(f"--bag {args.bag}: already exists; use --force to replace it")
+    if args.bag is not None:  # written after the run: checked before it
+        check_output_dir(args.bag, option="--bag", force=args.force, kind="bag")
     live = _live_view(args, spec, params)
-    with output_dir(args.out, option="--out", force=args.force, marker="manifest.json") as tmp:
+    with output_dir(args.out, option="--out", force=args.force, kind="run") as tmp:
         bar, update = _progress_bar("simulate", not args.quiet)
         try:
             trace = simulate(

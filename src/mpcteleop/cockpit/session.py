@@ -278,7 +278,7 @@ class DriveSession:
     def _write(self, trace: Any, choice: WorldChoice, assist: str) -> None:
         try:
             target = _next_run_dir(self.setup.out_dir)
-            with output_dir(target, option="--out", force=False, marker="manifest.json") as tmp:
+            with output_dir(target, option="--out", force=False, kind="recording") as tmp:
                 write_run(trace, tmp)
                 csv = tmp / "hand_force.csv"
                 write_hand_csv(csv, trace["t"], trace["f_m"], trace["clutch"])

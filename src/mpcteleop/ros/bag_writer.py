@@ -142,9 +142,7 @@ def open_bag(path: str | Path, fmt: BagFormat, *, option: str, force: bool) -> I
             writer1.close()
         return
     plugin = StoragePlugin.MCAP if fmt == "rosbag2-mcap" else StoragePlugin.SQLITE3
-    with output_dir(
-        target, option=option, force=force, marker="metadata.yaml", what="a bag"
-    ) as tmp:
+    with output_dir(target, option=option, force=force, kind="bag") as tmp:
         # rosbags creates the bag folder and names its storage file after it: write into
         # tmp/<name> and lift the files up, so the bag reads <name>/<name>.mcap (or .db3).
         inner = tmp / target.name
