@@ -7,6 +7,7 @@ import json
 import math
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -124,6 +125,18 @@ def test_simulate_force_leaves_a_folder_it_did_not_write(
     assert _snapshot(ext) == before
 
 
+def test_simulate_bag_into_a_foreign_folder_is_refused_before_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("rosbags")
+    ext = tmp_path / "ext"
+    before = _extension(ext)
+    out = tmp_path / "run"
+    assert cli_main([*SIMULATE, "--out", str(out), "--bag", str(ext), "--force"]) == 2
+    assert f"--bag {ext}: not a bag" in capsys.readouterr().err
+    assert not out.exists() and _snapshot(ext) == before  # refused before the run
+
+
 def test_a_run_with_a_foreign_file_is_refused_and_a_clean_one_replaced(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -184,6 +197,12 @@ def test_a_file_added_while_the_command_runs_keeps_the_old_output(tmp_path: Path
         (tmp / "m").write_text("new")
         (target / "notes.txt").write_text("written by the user meanwhile")
     assert (target / "m").read_text() == "old" and (target / "notes.txt").is_file()
+    with output_dir(tmp_path / "gone", option="--out", force=False, kind="run") as tmp:
+        (tmp / "m").write_text("old")
+    with output_dir(tmp_path / "gone", option="--out", force=True, kind="run") as tmp:
+        (tmp / "m").write_text("new")
+        shutil.rmtree(tmp_path / "gone")  # deleted by the user meanwhile: nothing to keep
+    assert (tmp_path / "gone" / "m").read_text() == "new"
 
 
 # -- leftovers of killed commands ----------------------------------------------------------

@@ -221,6 +221,8 @@ def _check_dir_target(target: Path, option: str, force: bool, kind: str) -> bool
 def _swap_in(tmp: Path, target: Path, replace_old: bool, option: str, kind: str) -> None:
     """Rename ``tmp`` to ``target``; an old ``target`` is checked again (a user may have
     added a file while the command ran), moved aside, then deleted."""
+    if replace_old and not (target.is_dir() and any(target.iterdir())):
+        replace_old = False  # emptied or removed while the command ran: nothing to check
     if not replace_old:
         try:
             os.replace(tmp, target)  # onto nothing or an empty folder
