@@ -1,17 +1,18 @@
 """Real-time factor of the 1 kHz loop, unassisted and assisted, against the loop uncompiled.
 
 Each case is a 60 s simulation at 1 kHz under the ``thesis`` preset (its rates: sonar and
-solves every 0.2 s), run twice: the loop as shipped (compiled kernels, loaded before the
-clock starts, so compile time is excluded) and, as the baseline measured in the same run,
-the same case with numba disabled in a subprocess (pure Python/numpy kernels; a shorter run,
-the factor being per simulated second).
+solves every 0.2 s; ``--preset default`` runs the recommended one), run twice: the loop as
+shipped (compiled kernels, loaded before the clock starts, so compile time is excluded)
+and, as the baseline measured in the same run, the same case with numba disabled in a
+subprocess (pure Python/numpy kernels; a shorter run, the factor being per simulated second).
 
 Worlds: the built-in ``corner`` and ``arena`` scenarios with the path operator, and a
 building of :data:`FLOORS` copies of the shared ``office.map`` side by side (505 walls) with
 the careless operator. Targets: unassisted >= 20x real time; ``mpc-points`` and
 ``mpc-lines`` >= 50x.
 
-    python benchmarks/bench_loop.py [--duration 60] [--baseline-duration 3] [--json FILE]
+    python benchmarks/bench_loop.py [--duration 60] [--baseline-duration 3] [--preset NAME]
+        [--json FILE]
 """
 
 from __future__ import annotations
@@ -28,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
+from mpcteleop.config import preset
 from mpcteleop.data_paths import shared_data_dir
 from mpcteleop.io.mobilesim import read_map, write_map
-from mpcteleop.params import SystemParams
 from mpcteleop.sim.session import RunSpec, simulate
 
 SHARED_MAP = shared_data_dir() / "maps" / "office.map"
@@ -65,9 +66,9 @@ def cases(tmp: Path) -> list[tuple[str, RunSpec]]:
     return out
 
 
-def measure(spec: RunSpec, duration_s: float) -> float:
+def measure(spec: RunSpec, duration_s: float, preset_name: str = "thesis") -> float:
     """Simulated seconds per wall-clock second of one run (the loop only)."""
-    params = SystemParams()
+    params = preset(preset_name)
     simulate(replace(spec, duration_s=0.5), params)  # load the compiled code
     t0 = time.perf_counter()
     trace = simulate(replace(spec, duration_s=duration_s), params)
@@ -75,13 +76,13 @@ def measure(spec: RunSpec, duration_s: float) -> float:
     return float(trace.manifest["realtime_factor"]) if wall > 0 else float("inf")
 
 
-def _baseline(spec: RunSpec, duration_s: float) -> float:
+def _baseline(spec: RunSpec, duration_s: float, preset_name: str) -> float:
     """The same run with NUMBA_DISABLE_JIT=1, in a subprocess."""
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
     code = (
         f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
         "from bench_loop import measure; from mpcteleop.sim.session import RunSpec; "
-        f"print(measure(RunSpec(**{spec.__dict__!r}), {duration_s!r}))"
+        f"print(measure(RunSpec(**{spec.__dict__!r}), {duration_s!r}, {preset_name!r}))"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
@@ -99,6 +100,9 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--baseline-duration", type=float, default=3.0)
     ap.add_argument("--json", type=Path)
+    ap.add_argument(
+        "--preset", default="thesis", help="parameter preset (default: thesis, its rates)"
+    )
     args = ap.parse_args()
     rows = []
     print(_load())
@@ -107,13 +111,14 @@ def main() -> int:
         for label, world in cases(Path(tmp)):
             for assist in ASSISTS:
                 spec = replace(world, assist=assist)
-                rtf = measure(spec, args.duration)
-                base = _baseline(spec, args.baseline_duration)
+                rtf = measure(spec, args.duration, args.preset)
+                base = _baseline(spec, args.baseline_duration, args.preset)
                 target = TARGET[assist]
                 rows.append(
                     {
                         "case": label,
                         "assist": assist,
+                        "preset": args.preset,
                         "duration_s": args.duration,
                         "realtime_factor": rtf,
                         "baseline_uncompiled_realtime_factor": base,

@@ -209,3 +209,24 @@ def test_a_rare_collision_reads_as_a_count_not_a_rounded_zero() -> None:
     assert lo is not None and lo > 0.0
     assert f"1/200, 0.5 [{100 * lo:.1f}," in row
     assert "100/200, 50.0 [" in row
+
+
+def test_a_push_range_draws_hard_pushes_and_leaves_the_rest_of_each_case() -> None:
+    from mpcteleop.bench.cases import draw_case
+    from mpcteleop.params import OperatorParams
+
+    kinds, base, pushes = ("corridor", "lturn"), OperatorParams(), []
+    for seed in range(120):
+        plain = draw_case(seed, kinds, (), base)
+        hard = draw_case(seed, kinds, (), base, push_n=(5.0, 100.0))
+        assert (plain.kind, plain.operator.kind) == (hard.kind, hard.operator.kind)
+        if plain.operator.kind == "path":
+            assert plain == hard
+            continue
+        assert 2.4 <= plain.operator.params.push[0] <= 6.4  # the default draw, unchanged
+        pushes.append(hard.operator.params.push[0])
+    assert len(pushes) > 15 and min(pushes) >= 5.0 and max(pushes) <= 100.0
+    assert max(pushes) - min(pushes) > 50.0  # spread over the range
+    fixed = SweepConfig(runs=1, methods=("none",), push_n=(5.0, 100.0)).fixed()
+    assert fixed["push_n"] == [5.0, 100.0]  # a resume checks it
+    assert "push_n" not in SweepConfig(runs=1, methods=("none",)).fixed()

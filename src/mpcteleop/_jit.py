@@ -97,6 +97,7 @@ COMPILED_MODULES: tuple[str, ...] = (
     "avoidance.mpc._kernels",
     "avoidance.mpc._qp",
     "avoidance.mpc.sqp",
+    "avoidance.monitor",
     "mapping._stack_grid",
     "mapping._hough_kernel",
     "mapping._segment_kernel",

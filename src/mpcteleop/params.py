@@ -16,8 +16,10 @@ from typing import Literal
 from .errors import ConfigError
 
 __all__ = [
+    "MAX_DECELERATION_M_S2",
     "MAX_HORIZON_STEPS",
     "MAX_LATENCY_S",
+    "MAX_MONITOR_MARGIN_M",
     "MAX_RUN_DURATION_S",
     "MAX_TICK_S",
     "MIN_TICK_S",
@@ -26,6 +28,7 @@ __all__ = [
     "ForceFieldParams",
     "MapperParams",
     "MasterParams",
+    "MonitorParams",
     "MpcParams",
     "OperatorParams",
     "RobotParams",
@@ -74,6 +77,10 @@ MAX_HORIZON_STEPS = 50
 # later than that acts on a prediction the robot has already driven through, and a latency
 # as long as the run never applies any (1e9 s silently turned the assistance off).
 MAX_LATENCY_S = 1.0
+# The collision monitor: a margin past 0.15 m makes the 0.5 m wide P3-DX wider than a 0.8 m
+# doorway; a braking deceleration past 1 g asks more grip than a wheel on a floor has.
+MAX_MONITOR_MARGIN_M = 0.15
+MAX_DECELERATION_M_S2 = 9.81
 
 
 def _positive(name: str, value: float) -> None:
@@ -712,6 +719,33 @@ class FaultParams:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class MonitorParams:
+    """The collision monitor on the robot's velocity command
+    (:mod:`mpcteleop.avoidance.monitor`; no thesis values, off under ``thesis``).
+
+    enabled : limit the commanded forward speed so that the robot can stop before the
+        assistance's obstacle model (for assistances that have one)
+    margin_m : the footprint (the placement radius) is inflated by this [m]; at most
+        ``MAX_MONITOR_MARGIN_M`` = 0.15 m, at which the 0.5 m wide P3-DX counts as 0.8 m
+        wide, a doorway's width
+    deceleration_m_s2 : the braking deceleration the law assumes [m/s^2], used up to the
+        onboard loop's ``robot.accel_m_s2`` (all it can brake at); at most
+        ``MAX_DECELERATION_M_S2``, 1 g: a wheel on a floor grips no harder
+    """
+
+    enabled: bool = False
+    margin_m: float = 0.02
+    deceleration_m_s2: float = 3.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ConfigError(f"enabled must be true or false, got {self.enabled!r}")
+        _in_range("margin_m", self.margin_m, 0.0, MAX_MONITOR_MARGIN_M, "m")
+        _positive("deceleration_m_s2", self.deceleration_m_s2)
+        _in_range("deceleration_m_s2", self.deceleration_m_s2, 0.0, MAX_DECELERATION_M_S2, "m/s^2")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class SystemParams:
     """All parameters of one run. The defaults are the ``thesis`` preset."""
 
@@ -729,3 +763,4 @@ class SystemParams:
     stop_zones: StopZonesParams = field(default_factory=StopZonesParams)
     watchdog: WatchdogParams = field(default_factory=WatchdogParams)
     faults: FaultParams = field(default_factory=FaultParams)
+    monitor: MonitorParams = field(default_factory=MonitorParams)

@@ -110,6 +110,10 @@ def _fast_resolve(p: SystemParams) -> SystemParams:
     return replace(p, sim=replace(p.sim, solve_period_ticks=20))
 
 
+def _collision_monitor(p: SystemParams) -> SystemParams:
+    return replace(p, monitor=replace(p.monitor, enabled=True))
+
+
 LEVERS: tuple[Lever, ...] = (
     Lever(
         "sensor-placement",
@@ -189,6 +193,18 @@ LEVERS: tuple[Lever, ...] = (
         "6 s memory at any range also held the echoes the 30 degree cone smears into "
         "doorways, and cost goals",
         _near_echoes,
+    ),
+    Lever(
+        "collision-monitor",
+        "the corrective force is bounded by the device's 5 N, so a harder hand drives the "
+        "robot through the assistance: pushed from 0.65 m at a wall by 20, 50 or 100 N, "
+        "both MPCs collided within 1.3 s (tests/test_monitor.py). A monitor on the velocity "
+        "command (Nav2's approach model, on the assistance's own obstacle model) limits "
+        "the forward speed to what the onboard loop can brake at 3 m/s^2 within the free "
+        "arc ahead of the footprint plus monitor.margin_m = 2 cm (inside the MPC's 2.5 cm "
+        "soft band, so it acts only where the assistance did not hold the robot); turning "
+        "and moving away are never limited",
+        _collision_monitor,
     ),
 )
 

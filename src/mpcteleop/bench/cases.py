@@ -20,6 +20,9 @@ its calibration):
 - ``careless``: pushes a constant force, the preset's push x U(0.6, 1.6) (2.4-6.4 N: up to
   beyond the device's 5 N rating, Table 6.1, as a heavy hand does), toward the goal
   (turning toward it with the hand's rotational stiffness), never looking at the walls.
+  A sweep's ``push_n`` (LO, HI) draws the push uniformly in [LO, HI] N instead, from the
+  same draw (the rest of every case is unchanged): hands that push far beyond what the
+  device renders, up to the guard's ``watchdog.hand_force_max``.
 
 Faults
 ------
@@ -79,12 +82,19 @@ class OperatorSpec:
 
 
 def draw_operator(
-    rng: np.random.Generator, base: OperatorParams, careless_share: float = CARELESS_SHARE
+    rng: np.random.Generator,
+    base: OperatorParams,
+    careless_share: float = CARELESS_SHARE,
+    push_n: tuple[float, float] | None = None,
 ) -> OperatorSpec:
-    """A random operator (module notes), its parameters drawn about ``base``."""
+    """A random operator (module notes), its parameters drawn about ``base``; a careless
+    one's push in ``push_n`` (LO, HI) [N] when given."""
     if rng.random() < careless_share:
         k = float(rng.uniform(0.6, 1.6))
-        return OperatorSpec("careless", replace(base, push=(base.push[0] * k, 0.0, 0.0)))
+        push = base.push[0] * k
+        if push_n is not None:  # the same draw, mapped onto [LO, HI]
+            push = push_n[0] + (k - 0.6) * (push_n[1] - push_n[0])
+        return OperatorSpec("careless", replace(base, push=(push, 0.0, 0.0)))
     ks, kd = float(rng.uniform(0.6, 1.4)), float(rng.uniform(0.7, 1.3))
     kl = float(rng.uniform(0.7, 1.2))
     params = replace(
@@ -143,8 +153,10 @@ def draw_case(
     maps: tuple[str, ...],
     base: OperatorParams,
     fault_share: float = 0.0,
+    push_n: tuple[float, float] | None = None,
 ) -> Case:
-    """The case of ``seed``: kind uniform over ``kinds`` (``map``: a map uniform over ``maps``).
+    """The case of ``seed``: kind uniform over ``kinds`` (``map``: a map uniform over ``maps``);
+    a careless operator's push in ``push_n`` (LO, HI) [N] when given.
 
     Raises
     ------
@@ -158,7 +170,7 @@ def draw_case(
     rng = np.random.default_rng([seed, 0])
     kind = str(kinds[int(rng.integers(len(kinds)))])
     map_file = str(maps[int(rng.integers(len(maps)))]) if kind == "map" else None
-    operator = draw_operator(np.random.default_rng([seed, 1]), base)
+    operator = draw_operator(np.random.default_rng([seed, 1]), base, push_n=push_n)
     case = Case(seed=seed, kind=kind, map_file=map_file, operator=operator)
     rng = np.random.default_rng([seed, 2])
     if fault_share > 0.0 and rng.random() < fault_share:

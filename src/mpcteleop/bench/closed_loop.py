@@ -163,7 +163,8 @@ class SweepConfig:
     Case i has the seed ``SPLIT_OFFSETS[split] + seed + i``. ``params`` are the parameters
     of a method without ``@PRESET``; ``method_params`` those of each ``ASSIST@PRESET``
     method. ``duration_s`` None grants each case :func:`auto_duration_s`. ``fault_share``
-    of the cases carry a fault (:mod:`.cases`).
+    of the cases carry a fault (:mod:`.cases`); ``push_n`` (LO, HI) [N], when given, is the
+    range of the careless operators' push (:func:`~.cases.draw_operator`).
     """
 
     runs: int
@@ -178,6 +179,7 @@ class SweepConfig:
     goal_tol_m: float = 0.35
     method_params: dict[str, SystemParams] = field(default_factory=dict)
     fault_share: float = 0.0
+    push_n: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.runs < 1:
@@ -193,6 +195,8 @@ class SweepConfig:
             raise ConfigError("duration_s and goal_tol_m must be positive")
         if not (0.0 <= self.fault_share <= 1.0):
             raise ConfigError(f"fault_share must be in [0, 1], got {self.fault_share}")
+        if self.push_n is not None and not (0.0 < self.push_n[0] <= self.push_n[1]):
+            raise ConfigError(f"push_n must be 0 < LO <= HI [N], got {self.push_n}")
         for m in self.methods:
             if split_method(m)[1] is not None and m not in self.method_params:
                 raise ConfigError(f"method {m!r} names a preset but has no parameters")
@@ -209,6 +213,8 @@ class SweepConfig:
             "generator": json.loads(json.dumps(asdict(self.generator))),
             "goal_tol_m": self.goal_tol_m,
             "fault_share": self.fault_share,
+            # Only when set: the folders of sweeps with the default draw stay resumable.
+            **({"push_n": list(self.push_n)} if self.push_n is not None else {}),
         }
 
     def tasks(self) -> list[RunTask]:
@@ -218,7 +224,12 @@ class SweepConfig:
         out = []
         for i in range(self.runs):
             case = draw_case(
-                offset + self.seed + i, self.kinds, maps, self.params.operator, self.fault_share
+                offset + self.seed + i,
+                self.kinds,
+                maps,
+                self.params.operator,
+                self.fault_share,
+                self.push_n,
             )
             for m in self.methods:
                 params = self.method_params.get(m, self.params)

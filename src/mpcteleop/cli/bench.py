@@ -10,6 +10,7 @@ an ``error`` field and run again on the next resume).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,20 @@ def default_maps() -> list[str]:
 
 def _csv(text: str) -> tuple[str, ...]:
     return tuple(v.strip() for v in text.split(",") if v.strip())
+
+
+def _push_range(text: str) -> tuple[float, float]:
+    """``LO-HI`` [N] as (LO, HI), 0 < LO <= HI, finite."""
+    lo, sep, hi = text.partition("-")
+    try:
+        values = (float(lo), float(hi)) if sep else (math.nan, math.nan)
+    except ValueError:
+        values = (math.nan, math.nan)
+    if not (all(math.isfinite(v) for v in values) and 0.0 < values[0] <= values[1]):
+        raise argparse.ArgumentTypeError(
+            f"expected LO-HI in newtons with 0 < LO <= HI (e.g. 5-100), got {text!r}"
+        )
+    return values
 
 
 def add_bench_closed_loop_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -75,6 +90,14 @@ def add_bench_closed_loop_parser(subparsers: Any) -> argparse.ArgumentParser:
         default=0.0,
         help="share of cases that carry one injected fault (sonar stop, dropouts, solver "
         "failures, NaN or silent hand force); default 0",
+    )
+    p.add_argument(
+        "--push",
+        type=_push_range,
+        default=None,
+        metavar="LO-HI",
+        help="careless operators push with a force drawn in [LO, HI] N (e.g. 5-100, up to "
+        "watchdog.hand_force_max) instead of the preset's push x U(0.6, 1.6)",
     )
     p.add_argument(
         "--workers", type=non_negative_int, default=2, help="local processes (0: in-process)"
@@ -166,6 +189,13 @@ def run_bench_closed_loop(args: argparse.Namespace) -> int:
         print("bench: no .map files found, world kind 'map' dropped", file=sys.stderr)
     if not kinds:
         raise ConfigError("no world kinds left to draw from")
+    hand_max = min(p.watchdog.hand_force_max[0] for p in [params, *method_params.values()])
+    if args.push is not None and args.push[1] > hand_max:
+        lo, hi = args.push
+        raise ConfigError(
+            f"--push {lo:g}-{hi:g}: a push beyond watchdog.hand_force_max = {hand_max:g} N is "
+            "rejected by the guard as a sensor fault (no push at all)"
+        )
     config = SweepConfig(
         runs=args.runs,
         methods=tuple(methods),
@@ -177,6 +207,7 @@ def run_bench_closed_loop(args: argparse.Namespace) -> int:
         params=params,
         method_params=method_params,
         fault_share=args.fault_share,
+        push_n=args.push,
     )
     try:
         executor = make_executor(args.workers, args.scheduler)

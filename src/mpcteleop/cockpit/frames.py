@@ -64,6 +64,7 @@ def frame(
         "contact": snap.in_contact,
         "hold": HOLD_NAMES.get(snap.hold, str(snap.hold)),
         "clutch": snap.clutch,
+        "monitor": round(snap.monitor, 3),  # below 1: the collision monitor limits the speed
         **session,
     }
     if snap.sweep != last_sweep:

@@ -67,6 +67,8 @@ def run_metrics(trace: Trace) -> dict[str, Any]:
     solve_ms = trace["mpc_solve_ms"]
     status = trace["mpc_status"]
     track = tracking_error(trace)
+    # The collision monitor's interventions (a trace recorded before it has no column).
+    limited = trace["monitor"] < 1.0 if "monitor" in trace else np.zeros(0, dtype=bool)
     out: dict[str, Any] = {
         "scenario": m.get("scenario"),
         "assist": m.get("assist"),
@@ -85,6 +87,8 @@ def run_metrics(trace: Trace) -> dict[str, Any]:
         "intervention_time_s": float(active.sum() * dt),
         "cos_nu_mean_active": float(cos_active.mean()) if cos_active.size else None,
         "operator_effort_n": float(np.linalg.norm(trace["f_m"][:, :2], axis=1).mean()),
+        "monitor_limited_s": float(limited.sum() * dt),
+        "monitor_onsets": _rising_edges(limited),
         "mpc_solves": int(solve_ms.size),
         "mpc_infeasible": int(np.count_nonzero(status == Status.SOFT)),
         "mpc_failed": int(np.count_nonzero((status == Status.FAILED) | (status == Status.LATE))),

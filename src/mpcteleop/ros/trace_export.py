@@ -82,19 +82,33 @@ _LEVEL: dict[int, int] = {
 }
 
 
-def status_diagnostics(m: Messages, ns: int, status: int, solve_ms: float, active: int) -> Msg:
-    """``/mpc/status``: level OK, WARN (slack, late, failed: the fallback acted) or ERROR."""
+def status_diagnostics(
+    m: Messages, ns: int, status: int, solve_ms: float, active: int, limited: int | None = None
+) -> Msg:
+    """``/mpc/status``: level OK, WARN (slack, late, failed: the fallback acted) or ERROR;
+    ``limited``, when given, the ticks since the previous solve in which the collision
+    monitor limited the speed (key ``monitor_limited_ticks``)."""
+    values = {
+        "status": str(int(status)),
+        "solve_ms": f"{solve_ms:.6g}",
+        "active_constraints": str(int(active)),
+    }
+    if limited is not None:
+        values["monitor_limited_ticks"] = str(int(limited))
     return m.diagnostics(
-        ns,
-        "mpc",
-        _LEVEL.get(status, 2),
-        STATUS_NAMES.get(status, f"status {status}"),
-        {
-            "status": str(int(status)),
-            "solve_ms": f"{solve_ms:.6g}",
-            "active_constraints": str(int(active)),
-        },
+        ns, "mpc", _LEVEL.get(status, 2), STATUS_NAMES.get(status, f"status {status}"), values
     )
+
+
+def _monitor_counts(trace: Trace) -> list[int | None]:
+    """Per solve, the ticks since the previous solve (that solve's tick included, this
+    one's not) in which the monitor limited the speed; None for a trace without it."""
+    ticks = np.rint(trace["mpc_t"] / trace.dt_s).astype(np.int64)
+    if "monitor" not in trace:
+        return [None] * len(ticks)
+    limited = np.concatenate([[0], np.cumsum(trace["monitor"] < 1.0)])
+    upto = limited[np.clip(ticks, 0, len(limited) - 1)]
+    return [int(v) for v in np.diff(np.concatenate([[0], upto]))]
 
 
 class ObstacleMarkers:
@@ -197,15 +211,20 @@ def _solves(trace: Trace, m: Messages, params: SystemParams) -> Iterator[Item]:
     models = model_timeline(kind, params, sweep_ns, list(trace["sonar_points"]), poses, solve_ns)
     rows = zip(
         solve_ns.tolist(), trace["mpc_status"], trace["mpc_solve_ms"],
-        trace["mpc_active_constraints"], trace["mpc_predicted"], models, strict=True,
+        trace["mpc_active_constraints"], trace["mpc_predicted"], models, _monitor_counts(trace),
+        strict=True,
     )  # fmt: skip
     markers = ObstacleMarkers(m)
-    for s, status, solve_ms, active, predicted, (points, segments) in rows:
+    for s, status, solve_ms, active, predicted, (points, segments), limited in rows:
         yield s, "/mpc/predicted_path", m.path(s, ODOM_FRAME, predicted)
         changed = markers.update(s, points, segments)
         if changed is not None:
             yield s, "/mpc/obstacles", changed
-        yield s, "/mpc/status", status_diagnostics(m, s, int(status), float(solve_ms), int(active))
+        yield (
+            s,
+            "/mpc/status",
+            status_diagnostics(m, s, int(status), float(solve_ms), int(active), limited),
+        )
 
 
 def _once(trace: Trace, m: Messages, params: SystemParams) -> Iterator[Item]:

@@ -47,6 +47,7 @@ import numpy as np
 
 from .. import __version__
 from ..avoidance.base import Assistance, AssistCommand, Observation, Status
+from ..avoidance.monitor import LIMITED_TICKS, ONSETS, monitor_obstacles, monitor_state
 from ..config import params_to_dict
 from ..geometry import FloatArray, segments_near
 from ..mapping.adapters import make_obstacle_model
@@ -177,6 +178,13 @@ class Simulation:
         self._pending: list[tuple[int, FloatArray]] = []
         self._c_d: FloatArray = np.zeros(3)
         self._near = segments_near(world.walls, start[:2], self._near_reach)
+        # The collision monitor's obstacles: the latest observation's, and those in reach.
+        self._monitor = monitor_state()
+        self._mon_all: FloatArray = np.zeros((0, 4))
+        self._mon_near: FloatArray = self._mon_all
+        mon = self._plant_params.monitor
+        stop_m = (robot_p.max_speed_m_s + 0.5 * mon.decel_m_s2 * dt) ** 2 / (2.0 * mon.decel_m_s2)
+        self._mon_reach = mon.radius_m + stop_m + self._near_reach - robot_p.radius_m
         self._obs: Observation | None = None  # the last assistance step's input ...
         self._cmd: AssistCommand | None = None  # ... and output, for snapshots
         self.n = 0  # ticks run
@@ -238,6 +246,7 @@ class Simulation:
         x_s = self._plant.pose.copy()
         if n % _NEAR_REFRESH_TICKS == 0:
             self._near = segments_near(self.world.walls, x_s[:2], self._near_reach)
+            self._cull_monitor(x_s)
 
         # 1. sense
         if n % self._sonar_every == 0 and faults.sonar_alive(t):
@@ -274,9 +283,19 @@ class Simulation:
                 (t, cmd.status, cmd.solve_ms, cmd.active_constraints, cmd.predicted)
             )
             self._obs, self._cmd = obs, cmd
+            if self._plant_params.monitor.enabled:
+                self._mon_all = monitor_obstacles(obs.points, obs.segments)
+                self._cull_monitor(x_s)
         pending = self._pending
         while pending and pending[0][0] <= n:
             self._c_d = np.ascontiguousarray(pending.pop(0)[1], dtype=float)
+
+    def _cull_monitor(self, x_s: FloatArray) -> None:
+        """Hand the monitor the obstacles within its reach of ``x_s``: those it can meet
+        before the next refresh, stopping from top speed."""
+        if self._mon_all.shape[0] or self._mon_near.shape[0]:
+            self._mon_near = segments_near(self._mon_all, x_s[:2], self._mon_reach)
+            self._monitor.clear[0] = -np.inf  # a new set: search it afresh
 
     def _quiet_ticks(self, n: int) -> int:
         """Ticks from ``n`` on (n included) before the next event of :meth:`_events`, or a
@@ -301,7 +320,7 @@ class Simulation:
             rows = self._rows = pl.TickRows(*(a[name] for name in pl.TickRows._fields))
         done = pl.run_ticks(
             n, count, n - rec.base, law, missing, clutch, self._c_d, self._hold, self._near,
-            self._plant, self._plant_params, rows,
+            self._mon_near, self._monitor, self._plant, self._plant_params, rows,
         )  # fmt: skip
         self.n = n + done
         return int(done)
@@ -361,6 +380,7 @@ class Simulation:
             else np.full((k, 3), np.nan),
             status=int(cmd.status) if cmd is not None else int(Status.OK),
             solve_ms=float(cmd.solve_ms) if cmd is not None else 0.0,
+            monitor=float(a["monitor"][last]) if last >= 0 else 1.0,
         )
 
     def trace(self) -> Trace:
@@ -395,6 +415,8 @@ class Simulation:
                 "rejected_commands": w_state.rejected_command,
                 "assist_errors": len(assist_errors),
                 "first_assist_errors": assist_errors[:5],
+                "monitor_limited_ticks": int(self._monitor.counts[LIMITED_TICKS]),
+                "monitor_onsets": int(self._monitor.counts[ONSETS]),
             },
         }
         return Trace(arrays=arrays, manifest=manifest)
@@ -499,7 +521,8 @@ class _PlantWarmUp:
             *(np.zeros((2, *record[k].shape[1:]), record[k].dtype) for k in pl.TickRows._fields)
         )
         law = given_force(np.zeros(3))
-        args = (np.zeros(3), 0, sim._near, scratch, sim._plant_params, rows)
+        mon = monitor_state()
+        args = (np.zeros(3), 0, sim._near, sim._mon_near, mon, scratch, sim._plant_params, rows)
         pl.run_ticks(0, 1, 0, law, False, False, *args)
         if sim._law_operator is not None:
             stretch = law._replace(index_limit=np.full(3, np.inf))

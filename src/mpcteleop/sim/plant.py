@@ -21,6 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import jit
+from ..avoidance.monitor import MonitorLimits, MonitorState, limit_speed, monitor_limits
 from ..geometry import FloatArray
 from ..master import Master, handle_tick
 from ..params import SystemParams
@@ -83,6 +84,7 @@ class PlantParams(NamedTuple):
     hand_timeout_s: float  # the guard's hold of the last good sample
     sonar_timeout_s: float  # sensing older than this holds the robot (when it is needed)
     needs_sensing: bool
+    monitor: MonitorLimits  # the collision monitor on the command (acts when enabled)
 
 
 def plant_params(
@@ -114,6 +116,7 @@ def plant_params(
         hand_timeout_s=wp.operator_timeout_s,
         sonar_timeout_s=sonar_timeout_s,
         needs_sensing=needs_sensing,
+        monitor=monitor_limits(params, needs_sensing),
     )
 
 
@@ -132,6 +135,7 @@ class TickRows(NamedTuple):
     collision: np.ndarray
     clutch: np.ndarray
     hold: np.ndarray
+    monitor: FloatArray  # the share of the commanded forward speed the monitor let through
 
 
 @jit
@@ -158,6 +162,8 @@ def run_ticks(
     c_d: FloatArray,
     hold: int,
     walls: FloatArray,
+    obstacles: FloatArray,
+    mon: MonitorState,
     s: PlantState,
     p: PlantParams,
     rows: TickRows,
@@ -171,7 +177,9 @@ def run_ticks(
     (indexing: the robot holds still, the handle returns to the centre); releasing it
     re-bases the offset so that ``X_s = k_p X_m`` again. ``hold`` is the loop's hold reason;
     stale sensing (:attr:`PlantParams.needs_sensing`) holds the robot too. The command ``c_d``
-    (3,) and the walls near the robot (M, 4) hold for every tick.
+    (3,), the walls near the robot (M, 4) and the assistance's obstacles near it (K, 4),
+    which the collision monitor (:mod:`~mpcteleop.avoidance.monitor`, state ``mon``) keeps
+    the robot from, hold for every tick.
 
     A stretch (``count`` > 1) stops early, before the tick at which the hand would take or
     let go the clutch (:func:`_law_ends`), so that the loop's operator does that tick.
@@ -227,6 +235,8 @@ def run_ticks(
         s.counts[CLUTCH] = clutch
         if held != _HOLD_NONE:
             v_des, w_des = 0.0, 0.0  # the robot's own loop brings it to a stop
+        asked = v_des
+        v_des = limit_speed(x_s, v_des, w_des, obstacles, p.monitor, mon)
 
         # 5. integrate
         handle_tick(
@@ -261,4 +271,5 @@ def run_ticks(
         rows.collision[i] = contact
         rows.clutch[i] = clutch
         rows.hold[i] = held
+        rows.monitor[i] = v_des / asked if asked != 0.0 else 1.0
     return count

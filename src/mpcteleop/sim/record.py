@@ -25,12 +25,14 @@ _ROWS = {
     "f_c": (3,),
     "c_d": (3,),
     "qd_s_des": (2,),
+    "monitor": (),
 }
 _FLAGS = {"collision": bool, "clutch": bool, "hold": np.int8}
 
 
 class Recorder:
-    """Per-tick arrays (the trace's ``t`` ... ``hold``) and the rows of sweeps and solves.
+    """Per-tick arrays (the trace's ``t`` ... ``hold``, ``monitor``) and the rows of sweeps
+    and solves.
 
     Parameters
     ----------

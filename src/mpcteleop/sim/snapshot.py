@@ -35,6 +35,8 @@ class Snapshot:
     segments : (L, 4) obstacle segments ``x1, y1, x2, y2`` it used [m]
     predicted : (k, 3) the assistance's predicted robot poses, NaN-padded
     status : its status (:class:`~mpcteleop.avoidance.base.Status`); solve_ms : wall time
+    monitor : the share of the commanded forward speed the collision monitor let through at
+        the last tick (below 1: limiting; :mod:`mpcteleop.avoidance.monitor`)
     """
 
     tick: int
@@ -58,3 +60,4 @@ class Snapshot:
     predicted: FloatArray
     status: int
     solve_ms: float
+    monitor: float = 1.0

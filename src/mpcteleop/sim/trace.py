@@ -8,7 +8,9 @@ Per tick: ``t`` (N,) [s]; ``x_s``, ``xd_s`` (N, 3) slave pose and velocity; ``x_
 master pose as the controller uses it (handle + indexing offset); ``x_h`` (N, 3) handle pose;
 ``f_m`` (N, 3) hand force; ``f_c`` (N, 3) felt force (3.24); ``c_d`` (N, 3) autonomous
 command applied; ``qd_s_des`` (N, 2) commanded (v, omega); ``collision`` (N,) contact;
-``clutch`` (N,) indexing held; ``clearance`` (N,) footprint-to-nearest-wall distance [m].
+``clutch`` (N,) indexing held; ``hold`` (N,) why the robot was held; ``monitor`` (N,) the
+share of the commanded forward speed the collision monitor let through (1: not limited;
+:mod:`mpcteleop.avoidance.monitor`); ``clearance`` (N,) footprint-to-nearest-wall distance [m].
 Per sweep: ``sonar_t`` (M,), ``sonar_range`` (M, 8) NaN for no echo, ``sonar_points``
 (M, 8, 2) world frame. Per solve: ``mpc_t``, ``mpc_status``, ``mpc_solve_ms``,
 ``mpc_active_constraints``, ``mpc_predicted`` (S, k, 3). World: ``walls`` (W, 4), ``path``

@@ -54,6 +54,9 @@
     $("solve").textContent = `${f.solve_ms.toFixed(1)} ms`;
     const rtf = $("rtf"); rtf.textContent = f.rtf === null ? "-" : f.rtf.toFixed(2);
     rtf.className = f.rtf !== null && f.rtf < 0.95 ? "bad" : "";
+    const mon = $("monitor"), limiting = f.monitor < 1;
+    mon.textContent = limiting ? `monitor limiting (${Math.round(100 * f.monitor)} % of the speed)` : "clear";
+    mon.className = limiting ? "bad" : "";
     $("contacts").textContent = `${f.contacts}${f.contact ? " (touching)" : ""}`;
     $("forces").textContent = `${fm.toFixed(2)} / ${fc.toFixed(2)} N`;
     $("input").textContent = f.stale ? "stale: robot held" : f.clutch ? "clutch" : "live";
