@@ -59,6 +59,13 @@ def test_valid_messages_parse_to_their_types() -> None:
     assert _parse({"type": "config", "assist": "none"}) == ConfigMessage(None, "none")
 
 
+@pytest.mark.parametrize("seq", [0, 2**53 - 1])
+def test_message_numbers_span_what_javascript_counts_exactly(seq: int) -> None:
+    """A driver counts from 0, and its numbers stay exact up to 2^53 - 1."""
+    message = _parse(_input(seq=seq))
+    assert isinstance(message, InputMessage) and message.seq == seq
+
+
 @pytest.mark.parametrize(
     ("text", "says"),
     [
@@ -73,10 +80,15 @@ def test_valid_messages_parse_to_their_types() -> None:
         (json.dumps(_input(cursor=[True, 0, 0])), "finite number"),
         (json.dumps(_input(seq=-1)), "seq"),
         (json.dumps(_input(seq=1.5)), "seq"),
+        (json.dumps(_input(seq=True)), "seq"),  # JSON true is no message number
+        (json.dumps(_input(seq=2**53)), "seq"),
         (json.dumps(_input(clutch=1)), "clutch"),
+        (json.dumps(_input(hidden=1)), "hidden"),
+        (json.dumps(_input(hidden="no")), "hidden"),
         (json.dumps(_input(extra=1)), "unknown field"),
         (json.dumps({"type": "input", "seq": 1}), "missing field"),
         (json.dumps({"type": "control", "action": "explode"}), "action"),
+        (json.dumps({"type": "control"}), "missing field 'action'"),
         (json.dumps({"type": "config", "world": "/etc/passwd"}), "world"),
         (json.dumps({"type": "config"}), "give world"),
         (json.dumps({"type": "teleport"}), "type"),
@@ -86,6 +98,18 @@ def test_valid_messages_parse_to_their_types() -> None:
 def test_bad_messages_are_refused_naming_the_problem(text: str, says: str) -> None:
     with pytest.raises(ProtocolError, match=says):
         parse_message(text, WS, WORLDS, ASSISTS)
+
+
+def test_the_size_limit_counts_the_bytes_on_the_wire() -> None:
+    """A frame is limited in UTF-8 bytes, not in characters: a message of two-byte characters
+    within the limit in characters but over it in bytes is refused; a short one is read."""
+    over = json.dumps({"type": "config", "world": "é" * 600}, ensure_ascii=False)
+    assert len(over) < MAX_MESSAGE_BYTES < len(over.encode("utf-8"))
+    with pytest.raises(ProtocolError, match="larger than"):
+        parse_message(over, WS, WORLDS, ASSISTS)
+    fits = json.dumps({"type": "config", "world": "é" * 100}, ensure_ascii=False)
+    with pytest.raises(ProtocolError, match="world"):  # read, and refused for its content
+        parse_message(fits, WS, WORLDS, ASSISTS)
 
 
 def test_binary_messages_are_refused() -> None:
@@ -99,6 +123,15 @@ def test_the_rate_limiter_passes_a_burst_then_the_rate() -> None:
     assert sum(limiter.allow() for _ in range(50)) == 10  # the burst, then nothing
     clock.t += 0.1001  # 10 more tokens
     assert sum(limiter.allow() for _ in range(50)) == 10
+
+
+def test_an_idle_page_saves_up_no_more_than_one_burst() -> None:
+    """Tokens accrue at the rate up to the burst and no further: however long the page was
+    quiet, a flood then gets one burst through."""
+    clock = Clock()
+    limiter = RateLimiter(rate_hz=100.0, burst=10, clock=clock)
+    clock.t += 3600.0
+    assert sum(limiter.allow() for _ in range(1000)) == 10
 
 
 # ---------------------------------------------------------------- the coupling

@@ -15,7 +15,7 @@ from mpcteleop.sim.loop import run
 from mpcteleop.sim.operators import CarelessOperator
 from mpcteleop.sim.scenarios import get_scenario
 from mpcteleop.sim.trace import Trace
-from mpcteleop.sim.watchdog import Hold
+from mpcteleop.sim.watchdog import Hold, guard_hand
 
 
 def _careless_run(
@@ -143,3 +143,19 @@ def test_dropouts_remove_about_their_share_of_echoes() -> None:
     n0 = np.isfinite(base["sonar_range"]).sum()
     n1 = np.isfinite(lossy["sonar_range"]).sum()
     assert n0 > 50 and 0.3 * n0 < n1 < 0.7 * n0
+
+
+@pytest.mark.parametrize("axis", [0, 1])
+def test_the_hand_guard_bound_is_the_same_for_a_push_and_a_pull(axis: int) -> None:
+    """|f| beyond hand_force_max is implausible whatever its sign: a mirrored sample gets the
+    same verdict, and the rejected one leaves the held force (the last good sample)."""
+    limit = np.asarray(SystemParams().watchdog.hand_force_max, dtype=float)
+    good = np.array([1.0, -2.0, 0.1])
+    for sign in (1.0, -1.0):
+        hand, clock, counts = np.zeros(3), np.zeros(2), np.zeros(2, dtype=np.int64)
+        guard_hand(good, False, 0.0, hand, clock, counts, limit, 0.1)
+        sample = good.copy()
+        sample[axis] = sign * 1.5 * limit[axis]
+        used = guard_hand(sample, False, 0.001, hand, clock, counts, limit, 0.1)
+        np.testing.assert_array_equal(used, good)
+        assert counts[0] == 1 and clock[0] == 0.0

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from mpcteleop.avoidance.base import Observation
 from mpcteleop.avoidance.mpc import problem as mp
@@ -76,3 +77,23 @@ def test_obstacle_distances_are_the_exact_distances_for_points_and_segments() ->
     np.testing.assert_allclose(
         mp.obstacle_distances(seg, np.array([0.1, 5.0]))[0], np.hypot(0.3, 4.0)
     )
+
+
+def test_the_nearest_point_of_a_wall_is_the_foot_of_the_perpendicular() -> None:
+    """The 'nearest' guard's point (E17): on the nearest segment, at the least distance from
+    the robot, and the robot-to-point direction is normal to the wall."""
+    t = np.linspace(-0.2, 0.0, 21)
+    walls = np.array([[0.3, -1.0, 0.5, 1.0], [-0.2, 2.0, 0.4, 2.0]])
+    obs = Observation(
+        t_s=0.0, x_s=np.zeros(3), xd_s=np.zeros(3), force_t_s=t,
+        force=np.zeros((t.size, 3)), segments=walls,
+    )  # fmt: skip
+    seg = mp.build_problem(obs, MODEL, PARAMS.mpc, "segments")
+    near = mp.nearest_point(seg)
+    assert near is not None
+    d = float(np.hypot(*near))
+    assert d == pytest.approx(float(mp.obstacle_distances(seg, np.zeros(2)).min()), abs=1e-12)
+    direction = walls[0, 2:] - walls[0, :2]
+    assert float(near @ direction) == pytest.approx(0.0, abs=1e-12)  # normal to the wall
+    cross = direction[0] * (near[1] - walls[0, 1]) - direction[1] * (near[0] - walls[0, 0])
+    assert cross == pytest.approx(0.0, abs=1e-12)  # on the wall's line

@@ -85,3 +85,16 @@ def test_stretches_are_the_ticks_they_replace(
         assert a.manifest["guards"]["silent_hand_ticks"] > 0
     if kind == "push":
         assert a["collision"].any()
+
+
+def test_contacts_count_the_onsets_of_the_recorded_collisions() -> None:
+    """A push into a wall touches it and keeps touching: the contacts a viewer is shown are
+    the onsets (rising edges) of the per-tick collision flag, not the ticks in contact."""
+    sim = _simulation("push", "none", default_params())
+    sim.advance(TICKS)
+    while sim.n < TICKS:
+        sim.advance(TICKS - sim.n)
+    hit = sim.trace()["collision"].astype(bool)
+    onsets = int(hit[0]) + int(np.count_nonzero(hit[1:] & ~hit[:-1]))
+    assert hit.sum() > 10 * onsets > 0  # in contact over many ticks
+    assert sim.snapshot().contacts == onsets

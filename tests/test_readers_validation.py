@@ -16,6 +16,7 @@ import pytest
 from cli_inproc import CliResult
 from cli_inproc import run_cli as run_command
 
+from mpcteleop._input import first_implausible
 from mpcteleop.config import load_params
 from mpcteleop.errors import ConfigError, FormatError
 from mpcteleop.io.aria import read_robot_params
@@ -206,12 +207,22 @@ def test_map_without_count_headers_still_loads() -> None:
         ("300 400", "300 1e12", "m.map:11: a DATA row has the coordinate 1e+12 mm"),
         ("RobotHome 500 500", "RobotHome 1e300 500", "m.map:4: Cairn has the coordinate 1e+300"),
         ('500 500 0 ""', '500 500 1e300 ""', "m.map:4: Cairn heading 1e+300 deg"),
+        ('500 500 0 ""', '500 500 -1e300 ""', "m.map:4: Cairn heading -1e+300 deg"),
         ('500 500 0 ""', '500 500 nan ""', "m.map:4: Cairn has a non-finite value"),
     ],
 )
 def test_map_numbers_finite_and_plausible(old: str, new: str, fragment: str) -> None:
     with pytest.raises(FormatError, match=re.escape(fragment)):
         parse_map(MAP.replace(old, new), source="m.map")
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf"), -20.0])
+def test_the_plausibility_check_names_non_finite_values_too(bad: float) -> None:
+    """Every reader's last line of defence: a value is plausible only if it is finite and
+    within the bound, so NaN (which fails every comparison) is the value named."""
+    found = first_implausible([1.0, -10.0, bad, 30.0], 10.0)
+    assert found is not None and (found == bad or (np.isnan(found) and np.isnan(bad)))
+    assert first_implausible([1.0, -10.0, 10.0], 10.0) is None
 
 
 def test_map_at_the_coordinate_bound_still_loads() -> None:
@@ -274,6 +285,7 @@ def test_exact_layouts_read_their_fields(tmp_path: Path) -> None:
         (flaser(3, pose="1e300 2 0"), "FLASER: pose coordinate 1e+300 m is beyond +-10000 m"),
         (flaser(3, pose="1 nan 0"), "FLASER: field 6 is not finite: 'nan'"),
         (flaser(3, pose="1 2 1e300"), "FLASER: pose heading 1e+300 rad"),
+        (flaser(3, pose="1 2 -1e300"), "FLASER: pose heading -1e+300 rad"),
         (flaser([2.0, 1e300, 2.0]), "FLASER: range 1e+300 m is beyond +-10000 m"),
         (flaser([2.0, float("inf"), 2.0]), "FLASER: field 3 is not finite: 'inf'"),
         (flaser(3).replace("1 2 0.5 1.0", "1 2 0.5 inf"), "FLASER: field 11 is not finite"),
@@ -296,8 +308,11 @@ def test_log_of_invalid_ranges_is_rejected(tmp_path: Path) -> None:
     assert np.isfinite(read_log(ok).scans.ranges_m).sum() == 1
 
 
-def test_bad_max_range_param_is_named(tmp_path: Path) -> None:
-    text = log_text(flaser(3)).replace("robot_front_laser_max 50", "robot_front_laser_max nan")
+@pytest.mark.parametrize("value", ["nan", "0", "-5"])
+def test_bad_max_range_param_is_named(tmp_path: Path, value: str) -> None:
+    """A maximum range must be a positive range: 0 or below would make every echo 'no
+    echo' (and NaN every comparison false)."""
+    text = log_text(flaser(3)).replace("robot_front_laser_max 50", f"robot_front_laser_max {value}")
     with pytest.raises(FormatError, match=r"p\.log:2: PARAM robot_front_laser_max must be"):
         read_log(write(tmp_path, "p.log", text))
 
@@ -465,6 +480,10 @@ SonarUnit 1 114 119 50
         ("114 119 50", "114 119 -inf", "r.p:10: SonarUnit: '-inf' is not finite"),
         ("114 119 50", "114 119 1e300", "r.p:10: SonarUnit 1 heading 1e+300 is beyond"),
         ("114 119 50", "114 119 400", "r.p:10: SonarUnit 1 heading 400 is beyond"),
+        ("114 119 50", "114 119 -400", "r.p:10: SonarUnit 1 heading -400 is beyond"),
+        ("69 136 90", "-2e4 136 90", "r.p:9: SonarUnit 0 x -20000 is beyond"),
+        ("RobotRadius 250", "RobotRadius 0", "r.p:2: RobotRadius must be > 0, got 0"),
+        ("MaxVelocity 2200", "MaxVelocity 0", "r.p:5: MaxVelocity must be > 0, got 0"),
         ("69 136 90", "69 1e300 90", "r.p:9: SonarUnit 0 y 1e+300 is beyond"),
         ("RobotRadius 250", "RobotRadius 1e300", "r.p:2: RobotRadius 1e+300 is beyond"),
         ("MaxVelocity 2200", "MaxVelocity nan", "r.p:5: MaxVelocity: 'nan' is not finite"),

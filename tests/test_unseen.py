@@ -46,6 +46,19 @@ def test_points_lie_on_the_arc_over_the_unseen_sector_only(theta: float) -> None
     assert gaps.max() <= 0.04 + 1e-12
 
 
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_the_view_is_set_by_the_outermost_sonar_on_either_side(side: float) -> None:
+    """The seen sector is symmetric about the heading (module notes): half a ring, on the
+    left or on the right, sees as far round as its outermost sonar plus half a beam."""
+    p = preset("thesis").sonar
+    units = transducer_poses(p.units)
+    half = units[side * units[:, 2] >= 0.0]
+    beam = math.radians(p.beam_width_deg)
+    fov = field_of_view_half_rad(half, beam)
+    assert fov == pytest.approx(math.radians(90.0) + 0.5 * beam)
+    assert fov == field_of_view_half_rad(half * np.array([1.0, -1.0, -1.0]), beam)
+
+
 def test_yaw_plus_two_pi_changes_nothing() -> None:
     pose = np.array([0.3, 0.2, 0.8])
     turned = pose + np.array([0.0, 0.0, 2.0 * math.pi])
