@@ -62,7 +62,7 @@ _FIELDS: dict[str, type] = {
     "tests": list,
 }
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
-_FAILED = re.compile(r"^(?:FAILED|ERROR) (\S+)", re.MULTILINE)
+_FAILED = re.compile(r"^(?:FAILED|ERROR) (.+?)(?: - .*)?$", re.MULTILINE)  # -r summary
 PYTEST_ARGS = ("-q", "-x", "-p", "no:cacheprovider", "-rfE")
 
 
@@ -450,7 +450,8 @@ def table(outcomes: Sequence[Outcome]) -> str:
     """The outcomes as a Markdown table: mutation, outcome, seconds, first failing test."""
     rows = ["| mutation | outcome | s | by |", "|---|---|---:|---|"]
     rows += [
-        f"| {o.mutation.name} | {o.status} | {o.seconds:.0f} | {o.detail or '-'} |"
+        f"| {o.mutation.name} | {o.status} | {o.seconds:.0f} | "
+        f"{(o.detail or '-').replace('|', chr(92) + '|')} |"
         for o in outcomes
     ]
     return "\n".join(rows)
