@@ -230,3 +230,47 @@ def test_a_push_range_draws_hard_pushes_and_leaves_the_rest_of_each_case() -> No
     fixed = SweepConfig(runs=1, methods=("none",), push_n=(5.0, 100.0)).fixed()
     assert fixed["push_n"] == [5.0, 100.0]  # a resume checks it
     assert "push_n" not in SweepConfig(runs=1, methods=("none",)).fixed()
+
+
+def test_a_parameter_files_faults_hold_in_every_case_and_a_drawn_one_adds_to_them(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """``--params`` with a ``[faults]`` group injects its faults into every run of a sweep
+    (a dead sonar ring for all cases, say); a case's drawn fault is set on top of them."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    import mpcteleop.bench.closed_loop as cl
+    from mpcteleop.bench.cases import draw_faults
+    from mpcteleop.params import FaultParams, SystemParams
+
+    dead = FaultParams(sonar_dropout_prob=1.0)
+    assert cl.with_drawn_fault(dead, FaultParams()) == dead
+    for seed in range(20):
+        name, drawn = draw_faults(np.random.default_rng([seed, 2]))
+        both = cl.with_drawn_fault(dead, drawn)
+        assert both.sonar_dropout_prob == (0.1 if name == "sonar_dropout" else 1.0)
+        for f in ("sonar_stop_s", "operator_nan_s", "operator_silent_s", "solver_fail_prob"):
+            assert getattr(both, f) == getattr(drawn, f)
+    seen: list[FaultParams] = []
+    real_run = cl.run
+
+    def spy(world: Any, params: SystemParams, *args: Any, **kwargs: Any) -> Any:
+        seen.append(params.faults)
+        return real_run(world, params, *args, **kwargs)
+
+    monkeypatch.setattr(cl, "run", spy)
+    config = replace(_config(3, ("none",), 0.5), params=replace(SystemParams(), faults=dead))
+    for task in config.tasks():
+        cl.run_task(task)
+    assert len(seen) == 3 and all(f.sonar_dropout_prob == 1.0 for f in seen)
+
+
+def test_a_careless_share_of_one_makes_every_operator_careless() -> None:
+    config = SweepConfig(runs=30, methods=("none",), careless_share=1.0)
+    assert {t.case.operator.kind for t in config.tasks()} == {"careless"}
+    assert config.fixed()["careless_share"] == 1.0  # a resume checks it
+    assert "careless_share" not in SweepConfig(runs=1, methods=("none",)).fixed()
+    kinds = [t.case.operator.kind for t in SweepConfig(runs=200, methods=("none",)).tasks()]
+    assert 0.15 < kinds.count("careless") / 200 < 0.35  # the default share, 0.25

@@ -49,6 +49,7 @@ from ..sim.operators import CarelessOperator, Operator, PathOperator
 from ..sim.world import load_world
 
 __all__ = [
+    "CARELESS_SHARE",
     "FAULT_KINDS",
     "Case",
     "OperatorSpec",
@@ -158,9 +159,11 @@ def draw_case(
     base: OperatorParams,
     fault_share: float = 0.0,
     push_n: tuple[float, float] | None = None,
+    careless_share: float = CARELESS_SHARE,
 ) -> Case:
     """The case of ``seed``: kind uniform over ``kinds`` (``map``: a map uniform over ``maps``);
-    a careless operator's push in ``push_n`` (LO, HI) [N] when given.
+    the operator careless with probability ``careless_share``, its push in ``push_n`` (LO, HI)
+    [N] when given.
 
     Raises
     ------
@@ -174,7 +177,7 @@ def draw_case(
     rng = np.random.default_rng([seed, 0])
     kind = str(kinds[int(rng.integers(len(kinds)))])
     map_file = str(maps[int(rng.integers(len(maps)))]) if kind == "map" else None
-    operator = draw_operator(np.random.default_rng([seed, 1]), base, push_n=push_n)
+    operator = draw_operator(np.random.default_rng([seed, 1]), base, careless_share, push_n)
     case = Case(seed=seed, kind=kind, map_file=map_file, operator=operator)
     rng = np.random.default_rng([seed, 2])
     if fault_share > 0.0 and rng.random() < fault_share:

@@ -23,7 +23,7 @@ import sys
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,12 +35,12 @@ from ..avoidance.registry import make_assist
 from ..config import params_to_dict
 from ..errors import ConfigError, FormatError, ScenarioError
 from ..outputs import json_text, require_signature, write_signature, write_text_atomic
-from ..params import SystemParams
+from ..params import FaultParams, SystemParams
 from ..report.metrics import run_metrics
 from ..sim.generator import SPLIT_OFFSETS, GeneratorParams
 from ..sim.loop import RunInfo, run
 from ..sim.trace import Trace
-from .cases import Case, build_operator, draw_case
+from .cases import CARELESS_SHARE, Case, build_operator, draw_case
 from .executors import Executor, ResultFuture
 
 __all__ = [
@@ -95,6 +95,18 @@ class RunTask:
         return f"{self.case.seed}:{self.method}"
 
 
+def with_drawn_fault(base: FaultParams, drawn: FaultParams) -> FaultParams:
+    """The faults of a run: ``base`` (the sweep's parameters) with every field the case's
+    drawn fault sets (differs from no fault) set on top."""
+    none = FaultParams()
+    changes = {
+        f.name: getattr(drawn, f.name)
+        for f in fields(FaultParams)
+        if getattr(drawn, f.name) != getattr(none, f.name)
+    }
+    return replace(base, **changes)
+
+
 def goal_metrics(trace: Trace, goal: np.ndarray, tol_m: float) -> dict[str, Any]:
     """``goal_reached`` and ``time_to_goal_s`` (first time within ``tol_m`` of the goal)."""
     d = np.hypot(*(trace["x_s"][:, :2] - np.asarray(goal)[:2]).T)
@@ -131,7 +143,7 @@ def run_task(task: RunTask) -> dict[str, Any]:
     world = gw.world
     if world.goal is None:
         raise ScenarioError(f"world {world.name!r} has no goal")
-    params = replace(task.params, faults=task.case.faults)
+    params = replace(task.params, faults=with_drawn_fault(task.params.faults, task.case.faults))
     operator = build_operator(task.case.operator, gw, params)
     assist = make_assist(split_method(task.method)[0], params)
     info = RunInfo(world.name, task.method, task.case.operator.kind, task.case.seed)
@@ -169,7 +181,9 @@ class SweepConfig:
     of a method without ``@PRESET``; ``method_params`` those of each ``ASSIST@PRESET``
     method. ``duration_s`` None grants each case :func:`auto_duration_s`. ``fault_share``
     of the cases carry a fault (:mod:`.cases`); ``push_n`` (LO, HI) [N], when given, is the
-    range of the careless operators' push (:func:`~.cases.draw_operator`).
+    range of the careless operators' push and ``careless_share``, when given, the share of
+    careless operators (:func:`~.cases.draw_operator`). The faults of ``params`` (a
+    ``[faults]`` group of ``--params``) hold in every case; a drawn fault is set on top.
     """
 
     runs: int
@@ -185,6 +199,7 @@ class SweepConfig:
     method_params: dict[str, SystemParams] = field(default_factory=dict)
     fault_share: float = 0.0
     push_n: tuple[float, float] | None = None
+    careless_share: float | None = None
 
     def __post_init__(self) -> None:
         if self.runs < 1:
@@ -202,6 +217,8 @@ class SweepConfig:
             raise ConfigError(f"fault_share must be in [0, 1], got {self.fault_share}")
         if self.push_n is not None and not (0.0 < self.push_n[0] <= self.push_n[1]):
             raise ConfigError(f"push_n must be 0 < LO <= HI [N], got {self.push_n}")
+        if self.careless_share is not None and not (0.0 <= self.careless_share <= 1.0):
+            raise ConfigError(f"careless_share must be in [0, 1], got {self.careless_share}")
         for m in self.methods:
             if split_method(m)[1] is not None and m not in self.method_params:
                 raise ConfigError(f"method {m!r} names a preset but has no parameters")
@@ -220,6 +237,7 @@ class SweepConfig:
             "fault_share": self.fault_share,
             # Only when set: the folders of sweeps with the default draw stay resumable.
             **({"push_n": list(self.push_n)} if self.push_n is not None else {}),
+            **({"careless_share": self.careless_share} if self.careless_share is not None else {}),
         }
 
     def tasks(self) -> list[RunTask]:
@@ -235,6 +253,7 @@ class SweepConfig:
                 self.params.operator,
                 self.fault_share,
                 self.push_n,
+                CARELESS_SHARE if self.careless_share is None else self.careless_share,
             )
             for m in self.methods:
                 params = self.method_params.get(m, self.params)

@@ -100,6 +100,14 @@ def add_bench_closed_loop_parser(subparsers: Any) -> argparse.ArgumentParser:
         "watchdog.hand_force_max) instead of the preset's push x U(0.6, 1.6)",
     )
     p.add_argument(
+        "--careless-share",
+        type=share,
+        default=None,
+        metavar="S",
+        help="share of careless operators among the drawn ones (default 0.25); 1 with --push "
+        "gives every case a hard hand",
+    )
+    p.add_argument(
         "--workers", type=non_negative_int, default=2, help="local processes (0: in-process)"
     )
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786): run there")
@@ -212,6 +220,7 @@ def run_bench_closed_loop(args: argparse.Namespace) -> int:
         method_params=method_params,
         fault_share=args.fault_share,
         push_n=args.push,
+        careless_share=args.careless_share,
     )
     check_sweep_folder(args.out, config)  # before the workers start
     try:
