@@ -11,11 +11,14 @@ from mpcteleop.avoidance.base import AssistCommand, NoAssistance, Observation, S
 from mpcteleop.avoidance.registry import make_assist
 from mpcteleop.config import preset
 from mpcteleop.params import FaultParams, SystemParams
+from mpcteleop.sim.faults import FaultInjector
 from mpcteleop.sim.loop import run
-from mpcteleop.sim.operators import CarelessOperator
+from mpcteleop.sim.operators import CarelessOperator, PathOperator
 from mpcteleop.sim.scenarios import get_scenario
 from mpcteleop.sim.trace import Trace
-from mpcteleop.sim.watchdog import Hold
+from mpcteleop.sim.watchdog import Hold, RingMonitor
+from mpcteleop.sim.world import World
+from mpcteleop.sonar import SonarRing
 
 
 def _careless_run(
@@ -59,17 +62,26 @@ def test_silent_operator_is_zeroed_after_the_timeout() -> None:
 
 
 def test_stale_sonar_stops_and_holds_the_robot() -> None:
+    # In the corridor the ring echoes until the stream stops (``empty`` has no echo at all).
     params = _with_faults(preset("default"), sonar_stop_s=1.0)
-    trace = _careless_run(params, assist_name="force-field", duration_s=4.0, scenario="empty")
+    trace = _careless_run(params, assist_name="force-field", duration_s=4.0, scenario="corridor")
     t, hold = trace["t"], trace["hold"]
     period = params.sim.sonar_period_ticks * params.sim.tick_s
     last = float(trace["sonar_t"][-1])
     assert last < 1.0
     timeout = params.watchdog.sonar_timeout_periods * period
     assert np.all(hold[t > last + timeout + 1e-9] == Hold.STALE_SONAR)
-    assert np.all(hold[t <= last + timeout - 1e-9] == Hold.NONE)
-    # Held: the robot's commanded speed is zero and it has come to a stop by the end.
-    assert np.all(trace["qd_s_des"][hold != Hold.NONE] == 0.0)
+    # Before that a stopped stream is a silent ring too: translation held, turning free.
+    silent_s = params.watchdog.silent_ring_s
+    assert silent_s is not None and silent_s < timeout
+    assert np.all(hold[t <= last + silent_s - 1e-9] == Hold.NONE)
+    assert np.all(
+        hold[(t > last + silent_s + 1e-9) & (t <= last + timeout - 1e-9)] == Hold.SILENT_RING
+    )
+    # Held: the robot's commanded speed is zero (and its turn rate, but for the silent-ring
+    # hold) and it has come to a stop by the end.
+    assert np.all(trace["qd_s_des"][hold != Hold.NONE, 0] == 0.0)
+    assert np.all(trace["qd_s_des"][hold == Hold.STALE_SONAR] == 0.0)
     assert abs(trace["xd_s"][-1, 0]) < 1e-6 and abs(trace["xd_s"][-1, 1]) < 1e-6
 
 
@@ -143,3 +155,128 @@ def test_dropouts_remove_about_their_share_of_echoes() -> None:
     n0 = np.isfinite(base["sonar_range"]).sum()
     n1 = np.isfinite(lossy["sonar_range"]).sum()
     assert n0 > 50 and 0.3 * n0 < n1 < 0.7 * n0
+
+
+# --- A whole ring that goes silent (the ``silent-ring`` lever) ------------------------------
+
+DEAD_RING = FaultParams(sonar_dropout_prob=1.0)  # sweeps arrive, every echo lost
+
+
+def _dead_ring_at_a_wall(
+    params: SystemParams, assist_name: str, target: tuple[float, float] | None = None
+) -> Trace:
+    """A careless 5 N push from rest at a wall 0.4 m ahead of the footprint (or toward
+    ``target``, turning there), ring dead."""
+    wall_x = params.robot.radius_m + 0.4
+    world = World("wall-0.4", walls=np.array([[wall_x, -3.0, wall_x, 3.0]]), start=np.zeros(3))
+    params = replace(params, faults=DEAD_RING)
+    aim = None if target is None else np.array(target)
+    op = CarelessOperator(replace(params.operator, push=(5.0, 0.0, 0.0)), 0.0, target=aim)
+    return run(world, params, make_assist(assist_name, params), op, 4.0, seed=1)
+
+
+@pytest.mark.parametrize("assist", ["mpc-points", "mpc-lines"])
+def test_a_dead_ring_holds_the_translation_before_the_wall(assist: str) -> None:
+    params = preset("default")
+    silent_s = params.watchdog.silent_ring_s
+    assert silent_s is not None
+    trace = _dead_ring_at_a_wall(params, assist)
+    t, hold = trace["t"], trace["hold"]
+    assert np.all(np.isnan(trace["sonar_range"]))  # sweeps came, none held an echo
+    # Held from silent_ring_s after the start (a ring that never echoed proved nothing) on.
+    assert np.all(hold[t > silent_s + 1e-9] == Hold.SILENT_RING)
+    assert np.all(hold[t <= silent_s - 1e-9] == Hold.NONE)
+    assert np.all(trace["qd_s_des"][hold == Hold.SILENT_RING, 0] == 0.0)
+    assert not trace["collision"].any()
+    # From rest at 3 m/s^2 it stops within 3 silent_s^2 = 0.27 m: short of the wall.
+    accel = params.robot.accel_m_s2
+    assert trace["clearance"].min() > 0.4 - accel * silent_s**2 - 1e-3
+    assert abs(trace["xd_s"][-1, 0]) < 1e-9
+    guards = trace.manifest["guards"]
+    assert guards["silent_ring_ticks"] == int(np.count_nonzero(hold == Hold.SILENT_RING))
+    assert guards["silent_ring_holds"] == 1
+
+
+@pytest.mark.parametrize("assist", ["mpc-points", "mpc-lines"])
+def test_a_dead_ring_without_the_lever_drives_into_the_wall(assist: str) -> None:
+    trace = _dead_ring_at_a_wall(preset("default~silent-ring"), assist)
+    assert trace["collision"].any()
+    assert np.all(trace["hold"] == Hold.NONE)
+    assert trace.manifest["guards"]["silent_ring_ticks"] == 0
+
+
+def test_a_silent_ring_leaves_turning_in_place_free() -> None:
+    # The operator pushes toward a point on the left: held, the robot turns on the spot.
+    trace = _dead_ring_at_a_wall(preset("default"), "mpc-points", target=(0.0, 3.0))
+    held = trace["hold"] == Hold.SILENT_RING
+    assert held.any() and np.any(trace["qd_s_des"][held, 1] != 0.0)
+    assert trace["x_s"][-1, 2] > 1.0
+    assert not trace["collision"].any()
+
+
+def test_a_live_ring_in_the_corridor_is_never_held_nor_suspect() -> None:
+    params = preset("default")
+    sc = get_scenario("corridor")
+    assert sc.world.path is not None
+    op = PathOperator(
+        params.operator, sc.world.path, params.sim.tick_s, params.sim.operator_period_ticks
+    )
+    trace = run(sc.world, params, make_assist("mpc-points", params), op, 8.0, seed=2)
+    assert trace["x_s"][-1, 0] > 2.0  # it drove down the corridor
+    assert np.all(trace["hold"] == Hold.NONE)
+    guards = trace.manifest["guards"]
+    assert guards["silent_ring_ticks"] == 0 and guards["suspect_beams"] == []
+
+
+# --- Suspect beams --------------------------------------------------------------------------
+
+
+def _turning_at_a_wall(dead: int | None) -> RingMonitor:
+    """Sweeps of a robot 0.8 m from a long wall, turning from -40 to 40 deg and back by 4 deg
+    a sweep, with transducer ``dead`` silent; the monitor that took them."""
+    params = preset("default")
+    ring = SonarRing(params.sonar)
+    monitor = RingMonitor(params.watchdog, params.sonar)
+    walls = np.array([[0.8, -5.0, 0.8, 5.0]])
+    rng = np.random.default_rng(3)
+    state, clock = ring.initial_state(), np.zeros(3)
+    headings = np.radians(np.r_[np.arange(-40, 40, 4), np.arange(40, -40, -4)])
+    for k, heading in enumerate(headings):
+        pose = np.array([0.0, 0.0, heading])
+        state, sweep = ring.sweep(state, pose, walls, rng)
+        ranges = np.array(sweep.ranges)
+        if dead is not None:
+            ranges[dead] = np.nan
+        monitor.sweep(0.2 * k, pose, ranges, sweep.fired, clock)
+    return monitor
+
+
+def test_a_dead_beam_among_live_ones_is_suspect() -> None:
+    hold = np.zeros(10, dtype=np.int8)
+    assert _turning_at_a_wall(None).guards(hold)["suspect_beams"] == []
+    suspect = _turning_at_a_wall(3).guards(hold)["suspect_beams"]
+    assert [b["beam"] for b in suspect] == [3] and suspect[0]["heading_deg"] == pytest.approx(10)
+    assert suspect[0]["onsets"] == 1 and suspect[0]["suspect_s"] > 1.0
+
+
+def test_a_ring_that_dies_before_a_wall_it_heard_holds(monkeypatch: pytest.MonkeyPatch) -> None:
+    # The ring echoes the wall 1.2 m ahead, then dies at 1 s: the wall's echoes stay due of
+    # the beams facing it, so the silence is a fault, not free space.
+    calls = []
+
+    def dying(self: FaultInjector, ranges: np.ndarray, points: np.ndarray) -> tuple:
+        calls.append(1)
+        if len(calls) > 5:
+            return np.full_like(ranges, np.nan), np.full_like(points, np.nan)
+        return ranges, points
+
+    monkeypatch.setattr(FaultInjector, "drop_echoes", dying)
+    params = preset("default")
+    world = World("wall-1.2", walls=np.array([[1.45, -3.0, 1.45, 3.0]]), start=np.zeros(3))
+    op = CarelessOperator(replace(params.operator, push=(5.0, 0.0, 0.0)), 0.0)
+    trace = run(world, params, make_assist("mpc-points", params), op, 5.0, seed=1)
+    t, hold = trace["t"], trace["hold"]
+    assert np.isfinite(trace["sonar_range"][:5]).any() and np.isnan(trace["sonar_range"][5:]).all()
+    assert np.all(hold[t < 1.0] == Hold.NONE)
+    assert np.all(hold[t > 0.8 + 0.3 + 1e-9] == Hold.SILENT_RING)  # the last echo: 0.8 s
+    assert not trace["collision"].any()

@@ -93,3 +93,20 @@ def test_turning_in_place_at_a_wall_is_free() -> None:
     assert not state.in_contact
     assert state.pose[2] > 0.5
     np.testing.assert_allclose(state.pose[:2], [1.0 - p.radius_m, 0.0])
+
+
+@pytest.mark.parametrize("heading_deg", [0.0, 25.0, -60.0, 180.0])
+def test_resting_against_a_wall_after_a_blocked_move_is_no_contact(heading_deg: float) -> None:
+    # A blocked move leaves the footprint touching the wall to rounding: at rest it is not
+    # in contact (it does not overlap), and pushing again is.
+    p = RobotParams()
+    x_wall = -1.0 if heading_deg == 180.0 else 1.0
+    wall = np.array([[x_wall, -3.0, x_wall, 3.0]])
+    robot = Robot(p, DT)
+    state = robot.initial_state(np.array([0.3, 0.0, math.radians(heading_deg)]))
+    for _ in range(3000):
+        state = robot.step(state, 1.0, 0.0, wall)
+    assert state.in_contact and state.v == 0.0
+    resting = [state := robot.step(state, 0.0, 0.0, wall) for _ in range(200)]
+    assert not any(s.in_contact for s in resting)
+    assert robot.step(state, 1.0, 0.0, wall).in_contact

@@ -22,6 +22,7 @@ from ._jit import jit, jitable
 
 __all__ = [
     "FloatArray",
+    "circle_overlaps",
     "point_segment_distance",
     "point_segment_distance2_xy",
     "point_segment_distance_thesis",
@@ -354,3 +355,14 @@ def swept_circle_fraction(
             continue
         best = min(best, _first_touch(cx, cy, dx, dy, radius, seg))
     return best
+
+
+@jit
+def circle_overlaps(centre: FloatArray, radius: float, segments: FloatArray) -> bool:
+    """Whether a circle overlaps a segment: the centre (2,) [m] is nearer than ``radius``
+    [m] to one of ``segments`` (M, 4) [m] (the exact distance of (5.13), E10)."""
+    r2 = radius * radius
+    for j in range(segments.shape[0]):
+        if point_segment_distance2_xy(centre[0], centre[1], segments[j]) < r2:
+            return True
+    return False

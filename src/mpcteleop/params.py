@@ -655,18 +655,43 @@ class WatchdogParams:
         handle (zero force) [s]
     hand_force_max : elementwise magnitude beyond which a hand-force sample is rejected as a
         sensor fault (and counted) [N, N, N m]: well above any hand, within an F/T sensor
+    silent_ring_s : with no echo from any beam for longer than this (from the start of the
+        run until the first echo, too) while one is due, an assistance that needs sensing
+        cannot vouch for the space ahead: translation is held, turning in place stays free
+        [s] (None: off, the thesis). An echo is due of a beam where one of the last echoes
+        of the ring lies in its cone within reach (``expect_*``); a silence with none due
+        is that of free space, and vouches as an echo does
+    suspect_beam_sweeps : a beam that stays silent at this many sweeps taken on the move at
+        which it was due an echo from the recent echoes of the other beams is counted
+        suspect (None: off, the thesis); counted only, the robot is not held
+    expect_cone_deg : half-angle of the cone an echo is due in [deg] (the 30 deg beam's own)
+    expect_range_m : how near its transducer an echo is due [m]
     """
 
     sonar_timeout_periods: int = 3
     operator_timeout_s: float = 0.1
     hand_force_max: Vec3 = (100.0, 100.0, 10.0)
+    silent_ring_s: float | None = None
+    suspect_beam_sweeps: int | None = None
+    expect_cone_deg: float = 15.0
+    expect_range_m: float = 1.0
 
     def __post_init__(self) -> None:
         v = self.sonar_timeout_periods
         if not (isinstance(v, int) and v >= 1):
             raise ConfigError(f"sonar_timeout_periods must be an integer >= 1, got {v!r}")
+        n = self.suspect_beam_sweeps
+        if n is not None and not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
+            raise ConfigError(f"suspect_beam_sweeps must be an integer >= 1, got {n!r}")
         _positive("operator_timeout_s", self.operator_timeout_s)
         _vec3("hand_force_max", self.hand_force_max)
+        if self.silent_ring_s is not None:
+            _positive("silent_ring_s", self.silent_ring_s)
+        if not (
+            isinstance(self.expect_cone_deg, int | float) and 0.0 < self.expect_cone_deg < 90.0
+        ):
+            raise ConfigError(f"expect_cone_deg must be in (0, 90), got {self.expect_cone_deg!r}")
+        _positive("expect_range_m", self.expect_range_m)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

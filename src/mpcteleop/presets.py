@@ -31,7 +31,9 @@ __all__ = [
     "LEVERS",
     "NEAR_ECHO_EXPLAINED_M",
     "NEAR_ECHO_SWEEPS",
+    "SILENT_RING_S",
     "STEERING_TORQUE_NM",
+    "SUSPECT_BEAM_SWEEPS",
     "Lever",
     "default_params",
     "variant",
@@ -108,6 +110,21 @@ def _near_echoes(p: SystemParams) -> SystemParams:
 
 def _fast_resolve(p: SystemParams) -> SystemParams:
     return replace(p, sim=replace(p.sim, solve_period_ticks=20))
+
+
+# From rest at 3 m/s^2 a robot covers 1.5 T^2 in T and as much again braking: the hold at
+# 0.3 s (one silent sweep and half a period) stops it within 0.27 m of where it started,
+# short of a wall 0.4 m from its footprint; two silent sweeps (0.4 s) would take all 0.4 m.
+SILENT_RING_S = 0.3
+# A live ring showed 3 at most (40 train cases); 5 sweeps (1 s of evidence) is past it.
+SUSPECT_BEAM_SWEEPS = 5
+
+
+def _silent_ring(p: SystemParams) -> SystemParams:
+    watchdog = replace(
+        p.watchdog, silent_ring_s=SILENT_RING_S, suspect_beam_sweeps=SUSPECT_BEAM_SWEEPS
+    )
+    return replace(p, watchdog=watchdog)
 
 
 LEVERS: tuple[Lever, ...] = (
@@ -189,6 +206,20 @@ LEVERS: tuple[Lever, ...] = (
         "6 s memory at any range also held the echoes the 30 degree cone smears into "
         "doorways, and cost goals",
         _near_echoes,
+    ),
+    Lever(
+        "silent-ring",
+        "E16: sweeps that arrive with no echo from any beam (a dead ring, 100 % dropouts) "
+        "keep the stale-sonar guard quiet, and the MPCs drive into a wall as the unassisted "
+        "robot does. With no echo for 0.3 s while one is due (a recent echo of the ring in a "
+        "beam's cone within 1 m; before the first echo, always), translation is held and "
+        "turning in place stays free: from rest at 3 m/s^2 the robot stops within 0.27 m, "
+        "short of a wall 0.4 m ahead. Holding every silence held robots in open space for "
+        "good (18 goals of 40 train cases against 29). A beam silent at 5 sweeps on the move "
+        "where another beam's recent "
+        "echo lies in its cone within 1 m is counted suspect (not held): a live ring showed "
+        "3 such sweeps at most",
+        _silent_ring,
     ),
 )
 

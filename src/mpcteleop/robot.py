@@ -5,6 +5,10 @@ so the nonholonomic constraint (3.1) holds to rounding. Walls are solid: a trans
 would bring the circular footprint into a wall is cut at first contact and the forward
 speed is zeroed (a differential drive cannot slide sideways); turning in place is always
 free because the footprint is a circle about the rotation centre.
+
+Contact is a blocked move, or a footprint that overlaps a wall (:data:`OVERLAP_TOL_M`): a
+robot started inside a wall may move only so as not to go deeper, and so may drive out
+through it, in contact all the way.
 """
 
 from __future__ import annotations
@@ -15,10 +19,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import jit
-from .geometry import FloatArray, swept_circle_fraction
+from .geometry import FloatArray, circle_overlaps, swept_circle_fraction
 from .params import RobotParams
 
-__all__ = ["Robot", "RobotState", "arc_step", "drive_tick"]
+__all__ = ["OVERLAP_TOL_M", "Robot", "RobotState", "arc_step", "drive_tick"]
+
+# Depth under the radius at which the footprint overlaps a wall [m]. A blocked move leaves
+# the centre at the radius up to the rounding of the first-touch solve, a few ulp of the
+# coordinates (1e-13 m at 1 km); 1 nm is far above that, so a robot resting against a
+# wall is not in contact, and far below any overlap that matters (the margins are cm).
+OVERLAP_TOL_M = 1e-9
 
 
 @jit
@@ -69,6 +79,9 @@ def drive_tick(
     footprint into a wall stops at first contact (:func:`swept_circle_fraction`) and zeroes
     the forward speed. ``limits`` is (max speed, max turn rate, accel, turn accel).
 
+    Contact: the move was blocked, or the footprint at ``pose`` overlaps a wall by more
+    than :data:`OVERLAP_TOL_M` (it started inside one; only the blocked move stops it).
+
     The new pose and task velocity (3.26) are written into ``out`` (6,).
 
     Returns
@@ -82,9 +95,10 @@ def drive_tick(
     omega = omega + min(dw, max(-dw, w_cmd - omega))
     step = arc_step(pose, v, omega, dt)
     fraction = swept_circle_fraction(pose[:2], step[:2], radius, walls)
-    contact = fraction < 1.0
-    if contact:
+    blocked = fraction < 1.0
+    if blocked:
         v = 0.0
+    contact = blocked or circle_overlaps(pose[:2], radius - OVERLAP_TOL_M, walls)
     out[0] = pose[0] + fraction * step[0]
     out[1] = pose[1] + fraction * step[1]
     out[2] = pose[2] + step[2]

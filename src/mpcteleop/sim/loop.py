@@ -62,7 +62,7 @@ from .operators import LawOperator, Operator, OperatorView
 from .record import Recorder, assemble, pad_prediction
 from .snapshot import Snapshot
 from .trace import Trace
-from .watchdog import Hold, Watchdog, WatchdogState
+from .watchdog import Hold, RingMonitor, Watchdog, WatchdogState
 from .world import World
 
 __all__ = ["RunInfo", "Simulation", "run"]
@@ -146,7 +146,7 @@ class Simulation:
             offset=m_state.offset.copy(),
             filt=np.zeros((3, 3)),
             hand=np.zeros(3),
-            clock=np.array([-np.inf, 0.0]),  # last good hand sample, last sweep [s]
+            clock=np.array([-np.inf, 0.0, 0.0]),  # last good hand sample, sweep, echo [s]
             counts=np.zeros(5, dtype=np.int64),
         )
         self._s_state = self._ring.initial_state()
@@ -154,6 +154,7 @@ class Simulation:
         self._faults = FaultInjector(params.faults, seed)
         self._watchdog = watchdog = Watchdog(params.watchdog, sim.sonar_period_ticks * dt)
         self._w_state = WatchdogState()
+        self._ring_monitor = RingMonitor(params.watchdog, params.sonar)
         self._hold = Hold.NONE
         self._assist_errors: list[str] = []
         self._plant_params = pl.plant_params(
@@ -244,6 +245,7 @@ class Simulation:
             self._s_state, sweep = self._ring.sweep(self._s_state, x_s, self.world.walls, self._rng)
             ranges, points = faults.drop_echoes(sweep.ranges, sweep.points)
             self._plant.clock[1] = t  # the sweep arrived: sensing is fresh
+            self._ring_monitor.sweep(t, x_s, ranges, sweep.fired, self._plant.clock)
             rec.sonar_t.append(t)
             rec.sonar_range.append(ranges)
             rec.sonar_points.append(points)
@@ -395,6 +397,7 @@ class Simulation:
                 "rejected_commands": w_state.rejected_command,
                 "assist_errors": len(assist_errors),
                 "first_assist_errors": assist_errors[:5],
+                **self._ring_monitor.guards(arrays["hold"]),
             },
         }
         return Trace(arrays=arrays, manifest=manifest)

@@ -16,6 +16,7 @@ hand :func:`~mpcteleop.sim.hand.law_force` and the guard
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -34,6 +35,7 @@ __all__ = ["PlantParams", "PlantState", "TickRows", "plant_params", "run_ticks"]
 # Rows of PlantState.counts.
 IN_CONTACT, CLUTCH, REJECTED_HAND, SILENT_TICKS, CONTACTS = range(5)
 _HOLD_NONE, _HOLD_STALE = Hold.NONE, Hold.STALE_SONAR  # plain ints: numba reads no class
+_HOLD_SILENT = Hold.SILENT_RING
 
 
 class PlantState(NamedTuple):
@@ -44,8 +46,8 @@ class PlantState(NamedTuple):
     offset : (3,) indexing offset: the controller sees ``handle + offset``
         (:mod:`~mpcteleop.master`)
     filt : (3, 3) the controller's filter states (3.15)
-    hand : (3,) the last hand sample the guard accepted; clock : (2,) its time and the time
-        of the last sonar sweep [s]
+    hand : (3,) the last hand sample the guard accepted; clock : (3,) its time, the time
+        of the last sonar sweep and that of the last sweep that held an echo [s]
     counts : (5,) int: in contact, clutch held, rejected hand samples, silent ticks, contact
         onsets (the rows named by this module's constants)
     """
@@ -82,6 +84,7 @@ class PlantParams(NamedTuple):
     hand_max: FloatArray  # (3,) the guard's plausible hand force
     hand_timeout_s: float  # the guard's hold of the last good sample
     sonar_timeout_s: float  # sensing older than this holds the robot (when it is needed)
+    silent_ring_s: float  # no echo for longer than this holds its translation (inf: off)
     needs_sensing: bool
 
 
@@ -113,6 +116,7 @@ def plant_params(
         hand_max=np.asarray(wp.hand_force_max, dtype=float),
         hand_timeout_s=wp.operator_timeout_s,
         sonar_timeout_s=sonar_timeout_s,
+        silent_ring_s=math.inf if wp.silent_ring_s is None else wp.silent_ring_s,
         needs_sensing=needs_sensing,
     )
 
@@ -170,7 +174,9 @@ def run_ticks(
     (:func:`~.watchdog.guard_hand`) before anything uses it. ``clutch`` holds the clutch
     (indexing: the robot holds still, the handle returns to the centre); releasing it
     re-bases the offset so that ``X_s = k_p X_m`` again. ``hold`` is the loop's hold reason;
-    stale sensing (:attr:`PlantParams.needs_sensing`) holds the robot too. The command ``c_d``
+    stale sensing (:attr:`PlantParams.needs_sensing`) holds the robot too, and a ring
+    silent for longer than ``silent_ring_s`` its translation (the circular footprint turns
+    in place freely, so the operator may turn a wall into range). The command ``c_d``
     (3,) and the walls near the robot (M, 4) hold for every tick.
 
     A stretch (``count`` > 1) stops early, before the tick at which the hand would take or
@@ -204,6 +210,8 @@ def run_ticks(
         held = hold
         if p.needs_sensing and t - s.clock[1] > p.sonar_timeout_s + 1e-12:
             held = _HOLD_STALE
+        elif p.needs_sensing and held == _HOLD_NONE and t - s.clock[2] > p.silent_ring_s + 1e-12:
+            held = _HOLD_SILENT
 
         # 4. teleoperate
         x_m = s.handle + s.offset
@@ -225,7 +233,9 @@ def run_ticks(
             v_des, w_des = out[3], out[4]
             f_c = out[5:8]
         s.counts[CLUTCH] = clutch
-        if held != _HOLD_NONE:
+        if held == _HOLD_SILENT:
+            v_des = 0.0  # the robot's own loop brakes; it may still turn in place
+        elif held != _HOLD_NONE:
             v_des, w_des = 0.0, 0.0  # the robot's own loop brings it to a stop
 
         # 5. integrate
