@@ -63,7 +63,7 @@ from .operators import LawOperator, Operator, OperatorView
 from .record import Recorder, assemble, pad_prediction
 from .snapshot import Snapshot
 from .trace import Trace
-from .watchdog import Hold, Watchdog, WatchdogState
+from .watchdog import Hold, RingMonitor, Watchdog, WatchdogState
 from .world import World
 
 __all__ = ["RunInfo", "Simulation", "run"]
@@ -147,7 +147,7 @@ class Simulation:
             offset=m_state.offset.copy(),
             filt=np.zeros((3, 3)),
             hand=np.zeros(3),
-            clock=np.array([-np.inf, 0.0]),  # last good hand sample, last sweep [s]
+            clock=np.array([-np.inf, 0.0, 0.0]),  # last good hand sample, sweep, echo [s]
             counts=np.zeros(5, dtype=np.int64),
         )
         self._s_state = self._ring.initial_state()
@@ -155,6 +155,7 @@ class Simulation:
         self._faults = FaultInjector(params.faults, seed)
         self._watchdog = watchdog = Watchdog(params.watchdog, sim.sonar_period_ticks * dt)
         self._w_state = WatchdogState()
+        self._ring_monitor = RingMonitor(params.watchdog, params.sonar)
         self._hold = Hold.NONE
         self._assist_errors: list[str] = []
         self._plant_params = pl.plant_params(
@@ -253,6 +254,7 @@ class Simulation:
             self._s_state, sweep = self._ring.sweep(self._s_state, x_s, self.world.walls, self._rng)
             ranges, points = faults.drop_echoes(sweep.ranges, sweep.points)
             self._plant.clock[1] = t  # the sweep arrived: sensing is fresh
+            self._ring_monitor.sweep(t, x_s, ranges, sweep.fired, self._plant.clock)
             rec.sonar_t.append(t)
             rec.sonar_range.append(ranges)
             rec.sonar_points.append(points)
@@ -417,6 +419,7 @@ class Simulation:
                 "first_assist_errors": assist_errors[:5],
                 "monitor_limited_ticks": int(self._monitor.counts[LIMITED_TICKS]),
                 "monitor_onsets": int(self._monitor.counts[ONSETS]),
+                **self._ring_monitor.guards(arrays["hold"]),
             },
         }
         return Trace(arrays=arrays, manifest=manifest)
