@@ -161,11 +161,11 @@ def test_a_lost_echo_leaves_no_point() -> None:
     """A dropout removes the echo, not only its range: no point of a lost echo reaches the
     sweep's points (and so the obstacle models), and every kept echo keeps its point."""
     trace = _careless_run(_with_faults(SystemParams(), sonar_dropout_prob=0.5), duration_s=6.0)
-    lost = np.isnan(trace["sonar_range"])
+    lost, echo = np.isnan(trace["sonar_range"]), np.isfinite(trace["sonar_range"])
     points = trace["sonar_points"]
-    assert lost.any() and (~lost).any()
-    assert np.all(np.isnan(points[lost]))
-    np.testing.assert_array_equal(np.isnan(points[~lost]).any(axis=-1), False)
+    assert lost.any() and echo.any()
+    assert np.all(np.isnan(points[~echo]))
+    np.testing.assert_array_equal(np.isnan(points[echo]).any(axis=-1), False)
 
 
 @pytest.mark.parametrize("axis", range(3))
@@ -190,61 +190,120 @@ def test_the_hand_guard_bounds_every_axis_on_both_sides(axis: int, sign: float) 
     assert counts[0] == 1
 
 
-# --- A whole ring that goes silent (the ``silent-ring`` lever) ------------------------------
+# --- A whole ring that goes silent ---------------------------------------------------------
 
-DEAD_RING = FaultParams(sonar_dropout_prob=1.0)  # sweeps arrive, every echo lost
+DEAD_RING = FaultParams(sonar_dropout_prob=1.0)  # sweeps arrive, every reading lost (NaN)
 
 
-def _dead_ring_at_a_wall(
-    params: SystemParams, assist_name: str, target: tuple[float, float] | None = None
+def _at_a_wall(
+    params: SystemParams,
+    assist_name: str,
+    gap_m: float = 0.4,
+    target: tuple[float, float] | None = None,
+    duration_s: float = 4.0,
 ) -> Trace:
-    """A careless 5 N push from rest at a wall 0.4 m ahead of the footprint (or toward
-    ``target``, turning there), ring dead."""
-    wall_x = params.robot.radius_m + 0.4
-    world = World("wall-0.4", walls=np.array([[wall_x, -3.0, wall_x, 3.0]]), start=np.zeros(3))
-    params = replace(params, faults=DEAD_RING)
+    """A careless 5 N push from rest at a wall ``gap_m`` ahead of the footprint (or toward
+    ``target``, turning there)."""
+    wall_x = params.robot.radius_m + gap_m
+    world = World("wall", walls=np.array([[wall_x, -3.0, wall_x, 3.0]]), start=np.zeros(3))
     aim = None if target is None else np.array(target)
     op = CarelessOperator(replace(params.operator, push=(5.0, 0.0, 0.0)), 0.0, target=aim)
-    return run(world, params, make_assist(assist_name, params), op, 4.0, seed=1)
+    return run(world, params, make_assist(assist_name, params), op, duration_s, seed=1)
 
 
 @pytest.mark.parametrize("assist", ["mpc-points", "mpc-lines"])
-def test_a_dead_ring_holds_the_translation_before_the_wall(assist: str) -> None:
-    params = preset("default")
-    silent_s = params.watchdog.silent_ring_s
-    assert silent_s is not None
-    trace = _dead_ring_at_a_wall(params, assist)
+def test_a_ring_whose_readings_stop_arriving_is_stale_and_held_before_the_wall(
+    assist: str,
+) -> None:
+    """Sweeps that keep coming with every reading lost (NaN, REP 117) carry no sensing: no
+    sweep refreshes the stale-sonar clock (counted as empty sweeps), the silent-ring hold
+    stops the translation after 0.3 s and the stale hold everything after 3 periods."""
+    params = replace(preset("default"), faults=DEAD_RING)
+    trace = _at_a_wall(params, assist)
     t, hold = trace["t"], trace["hold"]
-    assert np.all(np.isnan(trace["sonar_range"]))  # sweeps came, none held an echo
-    # Held from silent_ring_s after the start (a ring that never echoed proved nothing) on.
-    assert np.all(hold[t > silent_s + 1e-9] == Hold.SILENT_RING)
+    assert np.all(np.isnan(trace["sonar_range"]))
+    silent_s, period = params.watchdog.silent_ring_s, params.sim.sonar_period_ticks * 1e-3
+    assert silent_s is not None
+    stale_s = params.watchdog.sonar_timeout_periods * period
     assert np.all(hold[t <= silent_s - 1e-9] == Hold.NONE)
-    assert np.all(trace["qd_s_des"][hold == Hold.SILENT_RING, 0] == 0.0)
+    assert np.all(hold[(t > silent_s + 1e-9) & (t <= stale_s - 1e-9)] == Hold.SILENT_RING)
+    assert np.all(hold[t > stale_s + 1e-9] == Hold.STALE_SONAR)
+    assert np.all(trace["qd_s_des"][hold != Hold.NONE, 0] == 0.0)
     assert not trace["collision"].any()
     # From rest at 3 m/s^2 it stops within 3 silent_s^2 = 0.27 m: short of the wall.
     accel = params.robot.accel_m_s2
     assert trace["clearance"].min() > 0.4 - accel * silent_s**2 - 1e-3
     assert abs(trace["xd_s"][-1, 0]) < 1e-9
     guards = trace.manifest["guards"]
+    assert guards["empty_sweeps"] == trace["sonar_t"].shape[0] > 10
     assert guards["silent_ring_ticks"] == int(np.count_nonzero(hold == Hold.SILENT_RING))
     assert guards["silent_ring_holds"] == 1
 
 
+def test_a_ring_whose_readings_stop_arriving_is_stale_in_the_thesis_preset_too() -> None:
+    trace = _at_a_wall(replace(SystemParams(), faults=DEAD_RING), "mpc-points", gap_m=1.5)
+    t, hold = trace["t"], trace["hold"]
+    stale_s = SystemParams().watchdog.sonar_timeout_periods * 0.2
+    assert np.all(hold[t > stale_s + 1e-9] == Hold.STALE_SONAR)
+    assert not (hold == Hold.SILENT_RING).any() and not trace["collision"].any()
+
+
+def _deaf_after(monkeypatch: pytest.MonkeyPatch, sweeps: int) -> None:
+    """From sweep ``sweeps`` on, every transducer fires and reports no echo (+inf)."""
+    calls = []
+
+    def deaf(self: FaultInjector, ranges: np.ndarray, points: np.ndarray) -> tuple:
+        calls.append(1)
+        if len(calls) > sweeps:
+            return np.full_like(ranges, np.inf), np.full_like(points, np.nan)
+        return ranges, points
+
+    monkeypatch.setattr(FaultInjector, "drop_echoes", deaf)
+
+
 @pytest.mark.parametrize("assist", ["mpc-points", "mpc-lines"])
-def test_a_dead_ring_without_the_lever_drives_into_the_wall(assist: str) -> None:
-    trace = _dead_ring_at_a_wall(preset("default~silent-ring"), assist)
-    assert trace["collision"].any()
+def test_a_ring_that_goes_deaf_before_a_wall_it_heard_holds(
+    monkeypatch: pytest.MonkeyPatch, assist: str
+) -> None:
+    """The ring echoes the wall 1.2 m ahead, then reports nothing from 1 s on: the wall's
+    echoes stay due of the beams facing it, so the silence is a fault, not free space."""
+    _deaf_after(monkeypatch, 5)
+    trace = _at_a_wall(preset("default"), assist, gap_m=1.2, duration_s=10.0)
+    t, hold = trace["t"], trace["hold"]
+    assert np.isfinite(trace["sonar_range"][:5]).any() and np.isinf(trace["sonar_range"][5:]).all()
+    assert np.all(hold[t < 1.0] == Hold.NONE)
+    assert np.all(hold[t > 0.8 + 0.3 + 1e-9] == Hold.SILENT_RING)  # the last echo: 0.8 s
+    assert trace.manifest["guards"]["empty_sweeps"] == 0  # readings kept arriving
+    assert not trace["collision"].any()
+
+
+def test_a_ring_that_goes_deaf_without_the_lever_drives_into_the_wall(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Without the hold the point memory (4.17) forgets the wall's echoes over its 6 s, and
+    the deaf ring's silence reads as free space: the robot creeps into the wall."""
+    _deaf_after(monkeypatch, 5)
+    trace = _at_a_wall(preset("default~silent-ring"), "mpc-points", gap_m=1.2, duration_s=10.0)
+    assert trace["collision"].any() and trace["t"][trace["collision"]][0] > 4.0
     assert np.all(trace["hold"] == Hold.NONE)
     assert trace.manifest["guards"]["silent_ring_ticks"] == 0
 
 
-def test_a_silent_ring_leaves_turning_in_place_free() -> None:
+def test_a_silent_ring_leaves_turning_in_place_free(monkeypatch: pytest.MonkeyPatch) -> None:
     # The operator pushes toward a point on the left: held, the robot turns on the spot.
-    trace = _dead_ring_at_a_wall(preset("default"), "mpc-points", target=(0.0, 3.0))
+    _deaf_after(monkeypatch, 5)
+    trace = _at_a_wall(preset("default"), "mpc-points", gap_m=1.2, target=(0.0, 3.0))
     held = trace["hold"] == Hold.SILENT_RING
     assert held.any() and np.any(trace["qd_s_des"][held, 1] != 0.0)
-    assert trace["x_s"][-1, 2] > 1.0
     assert not trace["collision"].any()
+
+
+def test_a_ring_that_never_heard_anything_reads_as_free_space() -> None:
+    """A live ring more than its range from every wall reports no echo, and none is due:
+    the robot drives (the wall scenario starts 3 m from its wall)."""
+    trace = _careless_run(preset("default"), "mpc-points", duration_s=3.0, scenario="wall")
+    assert np.isinf(trace["sonar_range"][:3]).all()
+    assert np.all(trace["hold"] == Hold.NONE) and trace["x_s"][-1, 0] > 0.3
 
 
 def test_a_live_ring_in_the_corridor_is_never_held_nor_suspect() -> None:
@@ -279,7 +338,7 @@ def _turning_at_a_wall(dead: int | None) -> RingMonitor:
         state, sweep = ring.sweep(state, pose, walls, rng)
         ranges = np.array(sweep.ranges)
         if dead is not None:
-            ranges[dead] = np.nan
+            ranges[dead] = np.inf  # fires, hears nothing
         monitor.sweep(0.2 * k, pose, ranges, sweep.fired, clock)
     return monitor
 
@@ -290,26 +349,3 @@ def test_a_dead_beam_among_live_ones_is_suspect() -> None:
     suspect = _turning_at_a_wall(3).guards(hold)["suspect_beams"]
     assert [b["beam"] for b in suspect] == [3] and suspect[0]["heading_deg"] == pytest.approx(10)
     assert suspect[0]["onsets"] == 1 and suspect[0]["suspect_s"] > 1.0
-
-
-def test_a_ring_that_dies_before_a_wall_it_heard_holds(monkeypatch: pytest.MonkeyPatch) -> None:
-    # The ring echoes the wall 1.2 m ahead, then dies at 1 s: the wall's echoes stay due of
-    # the beams facing it, so the silence is a fault, not free space.
-    calls = []
-
-    def dying(self: FaultInjector, ranges: np.ndarray, points: np.ndarray) -> tuple:
-        calls.append(1)
-        if len(calls) > 5:
-            return np.full_like(ranges, np.nan), np.full_like(points, np.nan)
-        return ranges, points
-
-    monkeypatch.setattr(FaultInjector, "drop_echoes", dying)
-    params = preset("default")
-    world = World("wall-1.2", walls=np.array([[1.45, -3.0, 1.45, 3.0]]), start=np.zeros(3))
-    op = CarelessOperator(replace(params.operator, push=(5.0, 0.0, 0.0)), 0.0)
-    trace = run(world, params, make_assist("mpc-points", params), op, 5.0, seed=1)
-    t, hold = trace["t"], trace["hold"]
-    assert np.isfinite(trace["sonar_range"][:5]).any() and np.isnan(trace["sonar_range"][5:]).all()
-    assert np.all(hold[t < 1.0] == Hold.NONE)
-    assert np.all(hold[t > 0.8 + 0.3 + 1e-9] == Hold.SILENT_RING)  # the last echo: 0.8 s
-    assert not trace["collision"].any()

@@ -130,6 +130,17 @@ def test_a_hard_push_stops_short_of_the_wall(assist: str, force_n: float) -> Non
     assert run_metrics(_push(assist, force_n, off))["collisions"] >= 1
 
 
+@pytest.mark.parametrize("assist", ["mpc-points", "mpc-lines"])
+def test_a_push_from_beside_a_wall_stops_before_any_segment_is_made(assist: str) -> None:
+    """35 cm from the wall, pushed at 100 N from the start: no segment holds the wall yet
+    (Table 5.3 needs NThr echoes), but the latest sweep's echoes are the monitor's too."""
+    params = default_params()
+    world = replace(get_scenario("wall").world, start=np.array([2.4, 0.0, 0.0]))
+    hand = ReplayOperator(np.array([0.0, 10.0]), np.array([[100.0, 0.0, 0.0]] * 2))
+    trace = run(world, params, make_assist(assist, params), hand, 2.0, seed=5)
+    assert not trace["collision"].any() and trace["clearance"].min() > 0.0
+
+
 def test_thesis_runs_as_without_any_monitor(monkeypatch: pytest.MonkeyPatch) -> None:
     params = SystemParams()  # thesis: the monitor is off
     assert not params.monitor.enabled

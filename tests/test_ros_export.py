@@ -146,10 +146,10 @@ def test_sonar_points_and_ranges_equal_the_trace(trace: Trace, exported) -> None
         world = to_world(trace["x_s"][k], base)
         # Point32 is float32: about 1e-7 m at these distances.
         np.testing.assert_allclose(world, trace["sonar_points"][j], atol=1e-6, equal_nan=True)
-    assert np.isfinite(trace["sonar_points"]).any()
+    assert np.isfinite(trace["sonar_points"]).any() and np.isposinf(trace["sonar_range"]).any()
     for i in range(8):
         got = np.array([m.range for _, m in msgs[f"/RosAria/sonar_range/{i}"]])
-        want = np.where(np.isnan(trace["sonar_range"][:, i]), np.inf, trace["sonar_range"][:, i])
+        want = trace["sonar_range"][:, i]  # +inf: no echo, NaN: no reading (REP 117)
         np.testing.assert_allclose(got, want, rtol=1e-6)
         first = msgs[f"/RosAria/sonar_range/{i}"][0][1]
         assert first.header.frame_id == f"sonar_{i}" and first.radiation_type == 0

@@ -103,7 +103,7 @@ def test_max_range_is_measured_from_the_transducer() -> None:
     inside = sweep_once(params, [0, 0, 0], [[0.1 + 1.69, -2, 0.1 + 1.69, 2]])
     beyond = sweep_once(params, [0, 0, 0], [[0.1 + 1.71, -2, 0.1 + 1.71, 2]])
     assert inside.ranges[0] == pytest.approx(1.69)
-    assert np.isnan(beyond.ranges[0])
+    assert np.isposinf(beyond.ranges[0])
     assert np.all(np.isnan(beyond.points))
     assert beyond.fired[0]
 
@@ -111,7 +111,7 @@ def test_max_range_is_measured_from_the_transducer() -> None:
 def test_no_walls_no_echo() -> None:
     out = sweep_once(SonarParams(), [1.0, 2.0, 0.3], np.zeros((0, 4)))
     assert out.fired.all()
-    assert np.isnan(out.ranges).all()
+    assert np.isposinf(out.ranges).all()
     assert out.echoes().shape == (0, 2)
 
 
@@ -130,7 +130,7 @@ def test_specular_miss_follows_the_cone_edge(sign: float) -> None:
     # phi = 80: the least incidence in the cone is 65 deg, so the whole beam misses.
     phi = sign * math.radians(80.0)
     out = sweep_once(params, [0, 0, 0], [wall_through((0.1 + D, 0.0), phi)])
-    assert np.isnan(out.ranges[0])
+    assert np.isposinf(out.ranges[0])
 
 
 def test_nearest_returning_ray_wins_over_nearer_specular_hits() -> None:
@@ -155,7 +155,7 @@ def test_specular_wall_occludes_what_is_behind() -> None:
     occluder = wall_through((0.6, 0.0), math.radians(65.0), half_len=3.0)
     behind = [1.5, -3.0, 1.5, 3.0]
     assert sweep_once(params, [0, 0, 0], [behind]).ranges[0] == pytest.approx(1.4)
-    assert np.isnan(sweep_once(params, [0, 0, 0], [occluder, behind]).ranges[0])
+    assert np.isposinf(sweep_once(params, [0, 0, 0], [occluder, behind]).ranges[0])
 
 
 def test_world_points_kernel() -> None:
@@ -294,7 +294,7 @@ def test_dropout_rate(p: float) -> None:
     assert np.isfinite(room_sweeps(exact(SonarParams()), 1, 0)).all()
     ranges = room_sweeps(SonarParams(noise_std_m=0.0, dropout_prob=p), 1000, 5)
     n = ranges.size
-    rate = np.isnan(ranges).mean()
+    rate = np.isposinf(ranges).mean()
     assert abs(rate - p) < 4.5 * math.sqrt(p * (1 - p) / n)
 
 
@@ -325,7 +325,7 @@ def test_a_jamb_met_edge_on_is_silent_as_a_wall_and_heard_as_an_edge() -> None:
     walls = _edge_on(0.8, 0.05)
     silent = sweep_once(specular(EDGES), [0.0, 0.0, 0.0], walls)
     heard = sweep_once(EDGES, [0.0, 0.0, 0.0], walls)
-    assert np.isnan(silent.ranges[0])
+    assert np.isposinf(silent.ranges[0])
     assert heard.ranges[0] == pytest.approx(math.hypot(0.8 - 0.1, 0.05), abs=1e-12)
 
 
@@ -341,15 +341,15 @@ def test_an_edge_out_of_range_or_cone_is_not_heard(
     end: tuple[float, float], pose_theta: float, why: str
 ) -> None:
     out = sweep_once(EDGES, [0.0, 0.0, pose_theta], _edge_on(*end))
-    assert np.isnan(out.ranges[0]), why
+    assert np.isposinf(out.ranges[0]), why
 
 
 def test_an_edge_behind_a_wall_is_hidden() -> None:
     # A wall end at 0.8 m, behind a wall struck at 80 degrees of incidence (silent itself).
     screen = wall_through((0.5, 0.0), math.radians(80.0), half_len=1.0)  # its ends: far off
     walls = [*_edge_on(0.8), screen]
-    assert np.isnan(sweep_once(specular(EDGES), [0, 0, 0], [screen]).ranges[0])
-    assert np.isnan(sweep_once(EDGES, [0.0, 0.0, 0.0], walls).ranges[0])
+    assert np.isposinf(sweep_once(specular(EDGES), [0, 0, 0], [screen]).ranges[0])
+    assert np.isposinf(sweep_once(EDGES, [0.0, 0.0, 0.0], walls).ranges[0])
     assert sweep_once(EDGES, [0.0, 0.0, 0.0], walls[:1]).ranges[0] == pytest.approx(0.7)
 
 
@@ -357,7 +357,7 @@ def test_a_joint_of_a_straight_wall_is_no_edge_but_a_corner_is() -> None:
     # Two collinear pieces met at (0.8, 0): one straight wall, silent edge-on.
     straight = [[0.8, 0.0, 2.0, 0.0], [-1.0, 0.0, 0.8, 0.0]]
     grazed = sweep_once(EDGES, [0.0, -0.05, math.radians(3.0)], straight)
-    assert np.isnan(grazed.ranges[0])
+    assert np.isposinf(grazed.ranges[0])
     # The same joint turned into a corner by bending the second piece by 30 degrees.
     bend = [0.8, 0.0, 0.8 - math.cos(math.radians(30)), math.sin(math.radians(30))]
     corner = sweep_once(EDGES, [0.0, -0.05, math.radians(3.0)], [straight[0], bend])

@@ -1,7 +1,7 @@
 """Every parameter of the system, as frozen dataclasses validated on construction.
 
 Defaults are the thesis's (Tables 6.1 and 6.2 and the text of chapter 6) where it gives them,
-in SI units (see THESIS_NOTES E6 for the torque units); where the thesis is silent the default
+in SI units (see E6 in docs/ERRATA.md for the torque units); where the thesis is silent the default
 is a documented choice of this project. ``SystemParams()`` is the ``thesis`` preset.
 
 Diagonal matrices are stored as 3-tuples of their diagonal, in the order (x, y, theta).
@@ -662,8 +662,8 @@ class WatchdogParams:
         handle (zero force) [s]
     hand_force_max : elementwise magnitude beyond which a hand-force sample is rejected as a
         sensor fault (and counted) [N, N, N m]: well above any hand, within an F/T sensor
-    silent_ring_s : with no echo from any beam for longer than this (from the start of the
-        run until the first echo, too) while one is due, an assistance that needs sensing
+    silent_ring_s : with readings of no echo (+inf, REP 117) from every beam for longer than
+        this while an echo is due, an assistance that needs sensing
         cannot vouch for the space ahead: translation is held, turning in place stays free
         [s] (None: off, the thesis). An echo is due of a beam where one of the last echoes
         of the ring lies in its cone within reach (``expect_*``); a silence with none due

@@ -2,7 +2,7 @@
 
 ``thesis`` (``SystemParams()``) is Tables 6.1 and 6.2 exactly and is what ``reproduce``
 runs. ``default`` starts from it and departs where held-out sweeps showed the thesis design
-colliding or stalling (THESIS_NOTES E20-E23). Each departure is one *lever* below, with its
+colliding or stalling (E20-E30, docs/ERRATA.md). Each departure is one *lever* below, with its
 reason; nothing else differs. ``default~NAME`` is the default with lever NAME left at the
 thesis value: the ablation of ``mpcteleop bench closed-loop --ablation``.
 
@@ -213,7 +213,7 @@ LEVERS: tuple[Lever, ...] = (
     ),
     Lever(
         "collision-monitor",
-        "the corrective force is bounded by the device's 5 N, so a harder hand drives the "
+        "E32: the corrective force is bounded by the device's 5 N, so a harder hand drives the "
         "robot through the assistance: pushed from 0.65 m at a wall by 20, 50 or 100 N, "
         "both MPCs collided within 1.3 s (tests/test_monitor.py). A monitor on the velocity "
         "command (Nav2's approach model, on the assistance's own obstacle model) limits "
@@ -225,16 +225,15 @@ LEVERS: tuple[Lever, ...] = (
     ),
     Lever(
         "silent-ring",
-        "E16: sweeps that arrive with no echo from any beam (a dead ring, 100 % dropouts) "
-        "keep the stale-sonar guard quiet, and the MPCs drive into a wall as the unassisted "
-        "robot does. With no echo for 0.3 s while one is due (a recent echo of the ring in a "
-        "beam's cone within 1 m; before the first echo, always), translation is held and "
-        "turning in place stays free: from rest at 3 m/s^2 the robot stops within 0.27 m, "
-        "short of a wall 0.4 m ahead. Holding every silence held robots in open space for "
-        "good (18 goals of 40 train cases against 29). A beam silent at 5 sweeps on the move "
-        "where another beam's recent "
-        "echo lies in its cone within 1 m is counted suspect (not held): a live ring showed "
-        "3 such sweeps at most",
+        "E31: a deaf ring (every beam fires and reports no echo) reads as free space, and "
+        "the MPCs drive into a wall as the unassisted robot does (a ring whose readings stop "
+        "arriving is stale sensing, held in every preset). With no echo for 0.3 s while one "
+        "is due (a recent echo of the ring in a beam's cone within 1 m), translation is held "
+        "and turning in place stays free: from rest at 3 m/s^2 the robot stops within "
+        "0.27 m, short of a wall 0.4 m ahead. Holding every silence held robots in open space "
+        "for good (18 goals of 40 train cases against 29). A beam silent at 5 sweeps on the "
+        "move where another beam's recent echo lies in its cone within 1 m is counted "
+        "suspect (not held): a live ring showed 3 such sweeps at most",
         _silent_ring,
     ),
 )

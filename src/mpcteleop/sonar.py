@@ -25,9 +25,12 @@ echo far more weakly than walls met head-on, hence the shorter range; 0 turns th
 
 Gaussian noise of ``noise_std_m`` is added to the range (clipped at 0); a reading beyond
 ``max_range_m`` after the noise is "no echo", as the thesis discards such readings; each
-fired transducer independently loses its reading with probability ``dropout_prob``. No echo
-is NaN. Every call draws the same number of random variates for a given schedule (one normal
-and one uniform per fired transducer), whatever the walls, so runs stay aligned.
+fired transducer independently misses its echo with probability ``dropout_prob``. Ranges
+follow REP 117: no echo in range is +inf (the transducer fired and heard nothing, as a
+driver reports it), and NaN is no reading at all (a transducer not fired this sweep, or a
+reading lost on its way, :mod:`~mpcteleop.sim.faults`). Every call draws the same number
+of random variates for a given schedule (one normal and one uniform per fired transducer),
+whatever the walls, so runs stay aligned.
 """
 
 from __future__ import annotations
@@ -69,10 +72,10 @@ class SonarSweep:
 
     Attributes
     ----------
-    ranges : (N,) range from each transducer to its echo [m]; NaN for no echo, a dropout, or
-        a transducer not fired this call
+    ranges : (N,) range from each transducer to its echo [m]; +inf for no echo (a miss
+        included), NaN for a transducer not fired this call
     points : (N, 2) the echoes in the world frame [m] (:func:`world_points`); NaN where
-        ``ranges`` is NaN
+        ``ranges`` is not finite
     fired : (N,) which transducers fired this call
     """
 
@@ -117,7 +120,8 @@ def world_points(
     Parameters
     ----------
     pose : (3,) robot pose x_s [m], y_s [m], theta_s [rad] in the world frame
-    ranges : (N,) S_j [m]; NaN (no echo) gives a NaN point
+    ranges : (N,) S_j [m]; a range that is not finite (+inf: no echo; NaN: no reading)
+        gives a NaN point
     units : (N, 3) transducer x [m], y [m], heading alpha_j [rad] in the robot frame
         (:func:`transducer_poses`)
     mode : 'thesis' or 'sensor'
@@ -128,6 +132,7 @@ def world_points(
     """
     p = np.asarray(pose, dtype=float).reshape(3)
     s = np.asarray(ranges, dtype=float).reshape(-1)
+    s = np.where(np.isfinite(s), s, np.nan)  # no echo is no point, not one at infinity
     u = np.asarray(units, dtype=float).reshape(-1, 3)
     if s.shape[0] != u.shape[0]:
         raise ValueError(f"{s.shape[0]} ranges for {u.shape[0]} transducers")
@@ -234,8 +239,8 @@ class SonarRing:
         measured = np.maximum(true_range + noise, 0.0)  # inf stays inf
         echo = (measured <= self._params.max_range_m) & ~dropped
 
-        ranges = np.full(n, np.nan)
-        ranges[due] = np.where(echo, measured, np.nan)
+        ranges = np.full(n, np.nan)  # NaN: no reading (a transducer not fired this sweep)
+        ranges[due] = np.where(echo, measured, np.inf)  # +inf: no echo in range (REP 117)
         fired = np.zeros(n, dtype=bool)
         fired[due] = True
         points = world_points(p, ranges, self._units, self._params.mode)

@@ -181,9 +181,10 @@ class Messages:
     def range(
         self, ns: int, frame: str, range_m: float, fov_rad: float, min_m: float, max_m: float
     ) -> Msg:
-        """sensor_msgs/Range of one ultrasound reading; no echo is +inf (REP 117)."""
+        """sensor_msgs/Range of one ultrasound reading: +inf for no echo, NaN for a reading
+        that did not arrive (REP 117)."""
         cls = self.t["sensor_msgs/msg/Range"]
-        value = range_m if math.isfinite(range_m) else math.inf
+        value = range_m if math.isfinite(range_m) or math.isnan(range_m) else math.inf
         return cls(
             header=self.header(ns, frame),
             radiation_type=cls.ULTRASOUND,

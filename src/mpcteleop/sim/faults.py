@@ -35,7 +35,8 @@ class FaultInjector:
         return stop is None or t_s < stop
 
     def drop_echoes(self, ranges: FloatArray, points: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """The sweep with each echo lost with ``sonar_dropout_prob`` (NaN: no echo)."""
+        """The sweep with each reading lost with ``sonar_dropout_prob`` (NaN: no reading, REP
+        117; the point goes too)."""
         p = self.params.sonar_dropout_prob
         if p <= 0.0:
             return ranges, points

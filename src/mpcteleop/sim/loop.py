@@ -158,6 +158,7 @@ class Simulation:
         self._ring_monitor = RingMonitor(params.watchdog, params.sonar)
         self._hold = Hold.NONE
         self._assist_errors: list[str] = []
+        self._empty_sweeps = 0  # sweeps that arrived with every reading lost
         self._plant_params = pl.plant_params(
             params, teleop, master, robot, watchdog.sonar_timeout_s, assist.obstacles != "none"
         )
@@ -253,7 +254,10 @@ class Simulation:
         if n % self._sonar_every == 0 and faults.sonar_alive(t):
             self._s_state, sweep = self._ring.sweep(self._s_state, x_s, self.world.walls, self._rng)
             ranges, points = faults.drop_echoes(sweep.ranges, sweep.points)
-            self._plant.clock[1] = t  # the sweep arrived: sensing is fresh
+            if np.isnan(ranges[sweep.fired]).all():
+                self._empty_sweeps += 1  # every reading lost: no more sensing than no sweep
+            else:
+                self._plant.clock[1] = t  # readings arrived: sensing is fresh
             self._ring_monitor.sweep(t, x_s, ranges, sweep.fired, self._plant.clock)
             rec.sonar_t.append(t)
             rec.sonar_range.append(ranges)
@@ -286,7 +290,11 @@ class Simulation:
             )
             self._obs, self._cmd = obs, cmd
             if self._plant_params.monitor.enabled:
-                self._mon_all = monitor_obstacles(obs.points, obs.segments)
+                # the model's obstacles and the latest sweep's echoes (a wall the mapper
+                # has not yet made a segment of is still in the way)
+                echoes = rec.sonar_points[-1] if rec.sonar_points else np.zeros((0, 2))
+                seen = np.vstack([np.reshape(obs.points, (-1, 2)), echoes])
+                self._mon_all = monitor_obstacles(seen[np.isfinite(seen).all(axis=1)], obs.segments)
                 self._cull_monitor(x_s)
         pending = self._pending
         while pending and pending[0][0] <= n:
@@ -415,6 +423,7 @@ class Simulation:
                 "rejected_hand_samples": int(self._plant.counts[pl.REJECTED_HAND]),
                 "silent_hand_ticks": int(self._plant.counts[pl.SILENT_TICKS]),
                 "rejected_commands": w_state.rejected_command,
+                "empty_sweeps": self._empty_sweeps,
                 "assist_errors": len(assist_errors),
                 "first_assist_errors": assist_errors[:5],
                 "monitor_limited_ticks": int(self._monitor.counts[LIMITED_TICKS]),

@@ -28,7 +28,7 @@ class Snapshot:
     hold : why the robot is held still (:class:`~mpcteleop.sim.watchdog.Hold` code)
     in_contact : the footprint touches a wall; contacts : contact onsets so far
     sweep : sweeps so far (changes when ``sonar_*`` do)
-    sonar_range : (U,) last sweep's ranges [m], NaN for no echo
+    sonar_range : (U,) last sweep's ranges [m], +inf for no echo, NaN for no reading
     sonar_points : (U, 2) last sweep's echoes in the world frame [m], NaN for none
     solves : assistance steps so far (changes when the fields below do)
     points : (P, 2) obstacle points the last assistance step used [m]

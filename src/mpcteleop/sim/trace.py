@@ -11,10 +11,11 @@ command applied; ``qd_s_des`` (N, 2) commanded (v, omega); ``collision`` (N,) co
 ``clutch`` (N,) indexing held; ``hold`` (N,) why the robot was held; ``monitor`` (N,) the
 share of the commanded forward speed the collision monitor let through (1: not limited;
 :mod:`mpcteleop.avoidance.monitor`); ``clearance`` (N,) footprint-to-nearest-wall distance [m].
-Per sweep: ``sonar_t`` (M,), ``sonar_range`` (M, 8) NaN for no echo, ``sonar_points``
-(M, 8, 2) world frame. Per solve: ``mpc_t``, ``mpc_status``, ``mpc_solve_ms``,
-``mpc_active_constraints``, ``mpc_predicted`` (S, k, 3). World: ``walls`` (W, 4), ``path``
-(K, 2) if any, ``segments`` (L, 4) the final segment stack if segments were mapped.
+Per sweep: ``sonar_t`` (M,), ``sonar_range`` (M, 8) +inf for no echo and NaN for no reading
+(REP 117), ``sonar_points`` (M, 8, 2) world frame. Per solve: ``mpc_t``, ``mpc_status``,
+``mpc_solve_ms``, ``mpc_active_constraints``, ``mpc_predicted`` (S, k, 3). World: ``walls``
+(W, 4), ``path`` (K, 2) if any, ``segments`` (L, 4) the final segment stack if segments were
+mapped.
 
 :meth:`Trace.load` checks what it reads, so that a consumer (``export``, ``lines``) never
 meets garbage: the archive must be a numpy ``.npz`` of numbers holding every signal above

@@ -9,31 +9,34 @@ of :class:`~mpcteleop.params.WatchdogParams`:
   as a fieldbus does), then the force is zero (a released handle);
 - an assistance that needs sensing and has had no sweep for ``sonar_timeout_periods``
   sonar periods cannot vouch for the robot, which is brought to a stop and held (``HOLD``,
-  also by the plant ticks, with :attr:`Watchdog.sonar_timeout_s`);
+  also by the plant ticks, with :attr:`Watchdog.sonar_timeout_s`); a sweep whose readings
+  all failed to arrive (NaN, REP 117: a dead bank, a cable, a driver that stopped
+  delivering) is no sweep, and counted (``empty_sweeps``);
 - a command that is not finite is replaced by zero and counted (:meth:`Watchdog.command`);
-- with ``silent_ring_s`` set, an assistance that needs sensing whose ring has returned no
-  echo for longer than that while one was due (or since the start, before any echo) holds
-  the robot's translation (``SILENT_RING``; turning in place stays free), and with
+- with ``silent_ring_s`` set, an assistance that needs sensing whose ring has reported no
+  echo (+inf readings) for longer than that while one was due holds the robot's
+  translation (``SILENT_RING``; turning in place stays free), and with
   ``suspect_beam_sweeps`` set single beams that stay silent where they should echo are
   counted (:class:`RingMonitor`).
 
-A whole ring that goes silent is a fault, not an empty world. A live transducer of the
-P3-DX ring echoes off any wall within 1.7 m that it meets at under 60 degrees of incidence,
-and the 8 cones (+-90, +-50, +-30, +-10 deg, 30 deg wide) span the front half: a wall a
-careless operator drives at is met by several of them near head-on. Sweeps that keep
-arriving with no echo at all (a dead bank, a cable, a driver reporting every reading as out
-of range) look to the stale-sonar guard like free space, and the MPC drives into the wall.
-The hold must act before a robot driven from rest reaches a wall 0.4 m from its footprint:
-at 3 m/s^2 the robot covers at most 1.5 T^2 in T, and as much again braking at that rate,
-so T = 0.3 s stops it within 0.27 m; the stale-sonar guard's 3 periods (0.6 s) would not.
-Silence is no fault where no echo is due: a live ring in a room wider than its 1.7 m range
-hears nothing, and holding every silence held the robot in open space for good (18 goals
-of 40 train cases against 29). An echo is due of a beam where one of the ring's last echoes
-(they stay put in the world) lies in its cone within ``expect_range_m`` (1 m): a ring that
-dies before a wall it heard is held once the wall is within 1 m of a transducer, 0.9 m of
-the footprint, and stops within 0.3 m + 1/6 m at 1 m/s. A ring that never echoed has proved
-nothing: before the first echo every silence counts. What a ring that died in open space
-would have met next is not covered: it reads as free space.
+Readings follow REP 117: a transducer that fired and heard nothing reports +inf, one whose
+reading did not arrive NaN. A whole ring whose readings stop arriving is stale sensing,
+however regularly its empty sweeps come: the stale-sonar guard holds it. A ring that keeps
+reporting "no echo" is harder: a live transducer of the P3-DX ring echoes off any wall
+within 1.7 m that it meets at under 60 degrees of incidence, and the 8 cones (+-90, +-50,
++-30, +-10 deg, 30 deg wide) span the front half, so a wall a careless operator drives at is
+met by several of them near head-on; a deaf ring (a bank that fires and hears nothing)
+reports free space, and the MPC drives into the wall. The hold must act before a robot
+driven from rest reaches a wall 0.4 m from its footprint: at 3 m/s^2 the robot covers at
+most 1.5 T^2 in T, and as much again braking at that rate, so T = 0.3 s stops it within
+0.27 m; the stale-sonar guard's 3 periods (0.6 s) would not. Silence is no fault where no
+echo is due: a live ring in a room wider than its 1.7 m range hears nothing, and holding
+every silence held the robot in open space for good (18 goals of 40 train cases against
+29). An echo is due of a beam where one of the ring's last echoes (they stay put in the
+world) lies in its cone within ``expect_range_m`` (1 m): a ring that goes deaf before a wall
+it heard is held once the wall is within 1 m of a transducer, 0.9 m of the footprint, and
+stops within 0.3 m + 1/6 m at 1 m/s. What a deaf ring would meet that it never heard is not
+covered: it reads as free space.
 
 Hold reasons are recorded per tick in the trace (``hold``), with these codes.
 """
@@ -183,15 +186,16 @@ class RingMonitor:
     def sweep(
         self, t_s: float, pose: FloatArray, ranges: FloatArray, fired: np.ndarray, clock: FloatArray
     ) -> None:
-        """Take the sweep at ``t_s`` from ``pose`` (3,): ``ranges`` (N,) [m], NaN for no
-        echo, of the transducers ``fired`` (N,).
+        """Take the sweep at ``t_s`` from ``pose`` (3,): ``ranges`` (N,) [m] of the
+        transducers ``fired`` (N,), +inf for no echo and NaN for no reading (REP 117).
 
         An echo sets ``clock[2]`` to ``t_s``; with ``silent_ring_s`` set, so does a silent
-        sweep of which no echo was due: none of the echoes of the last 3 sweeps that held
-        any lies in the cone of a beam within reach (:meth:`_due`). Before the first echo
-        nothing is known, and a silence never vouches.
+        sweep (readings that report no echo) of which no echo was due: none of the echoes of
+        the last 3 sweeps that held any lies in the cone of a beam within reach
+        (:meth:`_due`). Readings that did not arrive vouch for nothing.
         """
         echo = np.isfinite(ranges)
+        reported = bool(np.any(np.isinf(ranges) & np.asarray(fired, dtype=bool)))
         if not (self._silent_rule or self.needed is not None):
             if echo.any():
                 clock[2] = t_s
@@ -200,7 +204,7 @@ class RingMonitor:
         if echo.any():
             clock[2] = t_s
             self._heard.append(points[echo])
-        elif self._silent_rule and self._heard and not self._due(pose):
+        elif self._silent_rule and reported and not self._due(pose):
             clock[2] = t_s  # the silence of free space
         if self.needed is None:
             return
