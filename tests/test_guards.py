@@ -349,3 +349,13 @@ def test_a_dead_beam_among_live_ones_is_suspect() -> None:
     suspect = _turning_at_a_wall(3).guards(hold)["suspect_beams"]
     assert [b["beam"] for b in suspect] == [3] and suspect[0]["heading_deg"] == pytest.approx(10)
     assert suspect[0]["onsets"] == 1 and suspect[0]["suspect_s"] > 1.0
+
+
+def test_a_sweep_with_some_readings_lost_is_still_a_sweep() -> None:
+    """20 % of the readings lost (NaN) leave each sweep most of its readings: sensing stays
+    fresh, no sweep counts as empty, and the robot is never held for it."""
+    params = _with_faults(preset("default"), sonar_dropout_prob=0.2)
+    trace = _careless_run(params, assist_name="mpc-points", duration_s=6.0, scenario="corridor")
+    assert np.isnan(trace["sonar_range"]).any()  # readings were lost
+    assert trace.manifest["guards"]["empty_sweeps"] == 0
+    assert not np.isin(trace["hold"], [Hold.STALE_SONAR]).any()
