@@ -29,6 +29,7 @@ from mpcteleop.sim.loop import Simulation, run
 from mpcteleop.sim.operators import ReplayOperator
 from mpcteleop.sim.scenarios import get_scenario
 from mpcteleop.sim.trace import Trace
+from mpcteleop.sim.world import World
 
 R = 0.27  # an inflated footprint [m]
 A, DT = 3.0, 0.001  # braking deceleration [m/s^2], tick [s]
@@ -139,6 +140,25 @@ def test_a_push_from_beside_a_wall_stops_before_any_segment_is_made(assist: str)
     hand = ReplayOperator(np.array([0.0, 10.0]), np.array([[100.0, 0.0, 0.0]] * 2))
     trace = run(world, params, make_assist(assist, params), hand, 2.0, seed=5)
     assert not trace["collision"].any() and trace["clearance"].min() > 0.0
+
+
+@pytest.mark.parametrize("assist", ["mpc-points", "mpc-lines"])
+def test_a_hard_pull_stops_at_the_unseen_arc(assist: str) -> None:
+    """A 30 N pull backward, a wall 0.6 m behind that no sonar sees: the 5 N bound cannot
+    hold the hand, but the monitor keeps the robot from the MPC's own unseen arc (E21),
+    r + margin behind where it stood: its inflated footprint stops there. Without the
+    monitor it reverses into the wall."""
+    params = default_params()
+    world = World(name="pulled", walls=np.array([[-0.85, -2.0, -0.85, 2.0]]), start=np.zeros(3))
+    hand = ReplayOperator(np.array([0.0, 10.0]), np.array([[-30.0, 0.0, 0.0]] * 2))
+    trace = run(world, params, make_assist(assist, params), hand, 3.0, seed=5)
+    assert not trace["collision"].any()
+    arc_m = params.mpc.radius_m + params.mpc.unseen_margin_m
+    stop_m = params.robot.radius_m + params.monitor.margin_m
+    assert -trace["x_s"][:, 0].min() < arc_m - stop_m + 0.005
+    off = replace(params, monitor=replace(params.monitor, enabled=False))
+    blind = run(world, off, make_assist(assist, off), hand, 3.0, seed=5)
+    assert blind["collision"].any()
 
 
 def test_thesis_runs_as_without_any_monitor(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -92,7 +92,12 @@ class AssistCommand:
 
 
 class Assistance(Protocol):
-    """An assistance method: collision avoidance or a baseline."""
+    """An assistance method: collision avoidance or a baseline.
+
+    One may also define ``observe(obs) -> Observation``: the observation with the obstacles
+    of its own model added (an MPC's arc over the unseen rear, E21); the loop's collision
+    monitor then keeps the robot from those too.
+    """
 
     name: str
     obstacles: ObstacleModel

@@ -290,11 +290,14 @@ class Simulation:
             )
             self._obs, self._cmd = obs, cmd
             if self._plant_params.monitor.enabled:
-                # the model's obstacles and the latest sweep's echoes (a wall the mapper
+                # the assistance's own model (an MPC's holds the unseen arc, E21: no data,
+                # no go backward either) and the latest sweep's echoes (a wall the mapper
                 # has not yet made a segment of is still in the way)
+                model = getattr(self.assist, "observe", None)
+                mobs = model(obs) if model is not None else obs
                 echoes = rec.sonar_points[-1] if rec.sonar_points else np.zeros((0, 2))
-                seen = np.vstack([np.reshape(obs.points, (-1, 2)), echoes])
-                self._mon_all = monitor_obstacles(seen[np.isfinite(seen).all(axis=1)], obs.segments)
+                seen = np.vstack([np.reshape(mobs.points, (-1, 2)), echoes])
+                self._mon_all = monitor_obstacles(seen, mobs.segments)
                 self._cull_monitor(x_s)
         pending = self._pending
         while pending and pending[0][0] <= n:
