@@ -142,7 +142,8 @@ def monitor_obstacles(points: FloatArray, segments: FloatArray) -> FloatArray:
 @jit
 def stopping_speed(s_m: float, decel_m_s2: float, dt_s: float) -> float:
     """The largest speed from which the onboard loop stops within ``s_m`` [m/s] (module
-    notes): ``max(sqrt(2 a s) - a dt / 2, 0)``."""
+    notes): ``max(sqrt(2 a s) - a dt / 2, 0)``.
+    E32: the onboard loop of :func:`~mpcteleop.robot.drive_tick` braking on (3.1)."""
     if s_m <= 0.0:
         return 0.0
     return max(math.sqrt(2.0 * decel_m_s2 * s_m) - 0.5 * decel_m_s2 * dt_s, 0.0)
@@ -150,7 +151,8 @@ def stopping_speed(s_m: float, decel_m_s2: float, dt_s: float) -> float:
 
 @jit
 def needed_length(speed_m_s: float, decel_m_s2: float, dt_s: float) -> float:
-    """The free length that :func:`stopping_speed` needs for ``speed_m_s`` [m] (its inverse)."""
+    """The free length that :func:`stopping_speed` needs for ``speed_m_s`` [m] (its inverse).
+    E32, the inverse of the braking law."""
     root = speed_m_s + 0.5 * decel_m_s2 * dt_s
     return root * root / (2.0 * decel_m_s2)
 
@@ -166,6 +168,7 @@ def point_entry(mx: float, my: float, k_1_m: float, radius_m: float) -> float:
     is ``atan2(mx, rho - my) -+ Delta`` (rho = 1/k, D = |P - C|): ``cos Delta =
     (rho^2 + D^2 - R^2) / (2 rho D)``, written through ``D - rho`` so that it stays exact as
     rho grows; a straight line below :data:`_STRAIGHT_1_M`.
+    E32: the unicycle's arc of (3.1), (3.26) against a disc.
     """
     r2 = radius_m * radius_m
     if k_1_m < _STRAIGHT_1_M:
@@ -197,6 +200,7 @@ def segment_entry(
     across its ends means entering a disc first). On the arc ``(rho sin phi, rho (1 -
     cos phi))``, a line ``n . x = h`` is crossed where ``sin(phi - psi) = h k - n_y``, psi the
     angle of n.
+    E32: the unicycle's arc of (3.1), (3.26) against a capsule.
     """
     best = min(point_entry(ax, ay, k_1_m, radius_m), point_entry(bx, by, k_1_m, radius_m))
     ex, ey = bx - ax, by - ay
@@ -249,6 +253,7 @@ def free_arc_length(
     it (its nearest point lies ahead of the centre), and is ignored otherwise; obstacles
     farther than ``radius_m + horizon_m`` cannot be reached and are skipped. v = 0 (turning
     in place) is free: ``horizon_m``.
+    E32 along the arc of (3.1), (3.26).
     """
     if v_m_s == 0.0:
         return horizon_m
@@ -280,13 +285,15 @@ def _motion_frame(
     dx: float, dy: float, c: float, s: float, fwd: float, left: float
 ) -> tuple[float, float]:
     """A world offset (dx, dy) [m] in the robot frame (heading cos c, sin s), x flipped by
-    ``fwd`` (reversing) and y by ``left`` (a right turn), as :func:`free_arc_length` uses."""
+    ``fwd`` (reversing) and y by ``left`` (a right turn), as :func:`free_arc_length` uses.
+    (3.26) rotated into the robot frame; E32."""
     return fwd * (c * dx + s * dy), left * (c * dy - s * dx)
 
 
 @jit
 def _nearest_x(ax: float, ay: float, bx: float, by: float) -> float:
-    """x of the point of the segment A B nearest the origin [m]."""
+    """x of the point of the segment A B nearest the origin [m].
+    E10's clamped projection, on the x axis; E32."""
     ex, ey = bx - ax, by - ay
     length2 = ex * ex + ey * ey
     t = 0.0
@@ -310,6 +317,7 @@ def limit_speed(
 
     The clearance bound of ``st`` shrinks by the distance the robot moved since the last
     call; while it leaves room to stop from the command's speed, no obstacle is examined.
+    E32; (3.21) is the command it limits.
     """
     speed = min(abs(v_des), m.max_speed_m_s)
     out = v_des
@@ -339,7 +347,8 @@ def limit_speed(
 
 @jit
 def _clearance(pose: FloatArray, obstacles: FloatArray, radius_m: float) -> float:
-    """Distance from the inflated footprint at ``pose`` to the nearest obstacle [m]."""
+    """Distance from the inflated footprint at ``pose`` to the nearest obstacle [m].
+    The exact distance of (5.13), E10; E32."""
     least = math.inf
     for j in range(obstacles.shape[0]):
         least = min(least, point_segment_distance2_xy(pose[0], pose[1], obstacles[j]))
