@@ -154,6 +154,9 @@ class MpcAssistance:
         self._plan: FloatArray | None = None
         self._plan_t = 0.0  # the solve instant of _plan [s]
         self._rear: FloatArray | None = None  # centre of the unseen arc (E30), world [m]
+        # the arc of the last solve and its observation: observe() of that same observation
+        # (the loop's collision monitor, right after the step) need not place it again
+        self._placed: tuple[Observation, FloatArray | None] | None = None
         if warmup:
             self.warmup()
 
@@ -166,6 +169,7 @@ class MpcAssistance:
         """Forget the previous plan, the unseen arc's centre and the counts."""
         self._plan = None
         self._rear = None
+        self._placed = None
         self.counts = {name: 0 for name in STATUS_NAMES.values()}
 
     def starts(self, problem: MpcProblem, t_s: float | None = None) -> FloatArray:
@@ -221,7 +225,11 @@ class MpcAssistance:
 
     def observe(self, obs: Observation) -> Observation:
         """The observation with the unseen sector's virtual obstacles added (E21, E30)."""
-        virtual = self._virtual(obs, self.rear_centre(obs.x_s))
+        placed = self._placed
+        if placed is not None and placed[0] is obs:
+            virtual = placed[1]  # the arc the last solve used, at this very observation
+        else:
+            virtual = self._virtual(obs, self.rear_centre(obs.x_s))
         if virtual is None:
             return obs
         if self._kind == "points":
@@ -238,6 +246,7 @@ class MpcAssistance:
         """The problem of a solve at obs, the unseen arc placed (E21, E30)."""
         self._rear = self.rear_centre(obs.x_s)
         virtual = self._virtual(obs, self._rear)
+        self._placed = (obs, virtual)
         return build_problem(obs, self.model, self.mpc, self._kind, extra=virtual)
 
     def step(self, obs: Observation) -> AssistCommand:
@@ -324,6 +333,6 @@ class MpcAssistance:
             points=np.array([[0.5, 0.0], [0.5, 0.1]]),
             segments=np.array([[0.5, -1.0, 0.5, 1.0]]),
         )
-        plan, counts, rear = self._plan, dict(self.counts), self._rear
+        plan, counts, rear, placed = self._plan, dict(self.counts), self._rear, self._placed
         self.step(obs)
-        self._plan, self.counts, self._rear = plan, counts, rear
+        self._plan, self.counts, self._rear, self._placed = plan, counts, rear, placed
