@@ -9,6 +9,11 @@
 
 ``time_to_goal_s`` is averaged over the runs that reached the goal, ``cos_nu_mean_active``
 over the runs in which |f_c| exceeded the metrics threshold at all.
+
+``held`` covers the runs in which the robot was held at an obstacle
+(:mod:`mpcteleop.report.held`), per method and per world kind: how many, the mean of the
+yaw rate p95 and of the yaw rate reversals per s while no turn was asked, the worst case of
+each and how many cases exceed :data:`HELD_TARGETS` (a held robot should keep its heading).
 """
 
 from __future__ import annotations
@@ -23,7 +28,15 @@ from scipy import stats
 
 from ..outputs import json_text, require_signature, write_text_atomic
 
-__all__ = ["MEANS", "RATES", "summarize", "t_interval", "wilson_interval", "write_summary"]
+__all__ = [
+    "HELD_TARGETS",
+    "MEANS",
+    "RATES",
+    "summarize",
+    "t_interval",
+    "wilson_interval",
+    "write_summary",
+]
 
 RATES: dict[str, str] = {"collided": "collision rate", "goal_reached": "goal reached"}
 MEANS: dict[str, str] = {
@@ -37,6 +50,18 @@ MEANS: dict[str, str] = {
     "operator_effort_n": "operator effort [N]",
     "intervention_time_s": "intervention [s]",
 }
+# The no-turn measures of a robot held at an obstacle, and the most a case may show: a
+# still robot whose heading wanders by under 0.2 rad/s most of the time, and swings it back
+# and forth less than once in 2 s, looks held to its operator.
+HELD_TARGETS: dict[str, float] = {
+    "held_yaw_rate_p95_rad_s": 0.2,
+    "held_yaw_sign_changes_per_s": 0.5,
+}
+_HELD_LABELS = {
+    "held_yaw_rate_p95_rad_s": "yaw rate p95",
+    "held_yaw_sign_changes_per_s": "sign changes",
+}
+_HELD_UNITS = {"held_yaw_rate_p95_rad_s": "rad/s", "held_yaw_sign_changes_per_s": "/s"}
 _PAIRED = ("collisions", "contact_time_s", "min_clearance_m", "f_c_mean_n", "goal_reached")
 _REFERENCES = ("none", "force-field")
 
@@ -90,12 +115,30 @@ def _rates(recs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+def _held(recs: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The held-at-an-obstacle aggregate of a group of records (see the module notes)."""
+    out: dict[str, Any] = {
+        "runs": len(recs),
+        "held_cases": sum(1 for r in recs if (_value(r, "held_s") or 0.0) > 0.0),
+    }
+    for key, target in HELD_TARGETS.items():
+        vals = [(v, r.get("case_seed")) for r in recs if (v := _value(r, key)) is not None]
+        worst = max(vals, key=lambda p: p[0], default=None)  # the first of equal worst
+        out[key] = {
+            "mean": t_interval([v for v, _ in vals]),
+            "worst": None if worst is None else {"value": worst[0], "case_seed": worst[1]},
+            "beyond": sum(1 for v, _ in vals if v > target),
+            "target": target,
+        }
+    return out
+
+
 def summarize(records: Sequence[dict[str, Any]], methods: Sequence[str]) -> dict[str, Any]:
     """Per-method aggregates, per-kind rates and paired differences; see the module notes."""
     by_method: dict[str, list[dict[str, Any]]] = {m: [] for m in methods}
     for r in records:
         by_method.setdefault(r["method"], []).append(r)
-    out: dict[str, Any] = {"methods": {}, "by_kind": {}, "by_fault": {}, "paired": {}}
+    out: dict[str, Any] = {"methods": {}, "by_kind": {}, "by_fault": {}, "paired": {}, "held": {}}
     for m, recs in by_method.items():
         entry: dict[str, Any] = {"runs": len(recs)}
         for key in RATES:
@@ -106,6 +149,9 @@ def summarize(records: Sequence[dict[str, Any]], methods: Sequence[str]) -> dict
         out["methods"][m] = entry
         kinds = sorted({str(r.get("kind")) for r in recs})
         out["by_kind"][m] = {k: _rates([r for r in recs if str(r.get("kind")) == k]) for k in kinds}
+        out["held"][m] = _held(recs) | {
+            "by_kind": {k: _held([r for r in recs if str(r.get("kind")) == k]) for k in kinds}
+        }
         faults = sorted({str(r.get("fault", "none")) for r in recs})
         out["by_fault"][m] = {
             f: _rates([r for r in recs if str(r.get("fault", "none")) == f]) for f in faults
@@ -197,6 +243,7 @@ def summary_markdown(summary: dict[str, Any], title: str = "Closed-loop benchmar
         for m, per in summary["by_kind"].items():
             row = [_rate(per[k]["collided"]) if k in per else "-" for k in kinds]
             lines.append(f"| {m} | " + " | ".join(row) + " |")
+    lines += _held_lines(summary)
     lines += _ablation_lines(summary)
     lines += _fault_lines(summary)
     for ref, per in summary["paired"].items():
@@ -205,6 +252,49 @@ def summary_markdown(summary: dict[str, Any], title: str = "Closed-loop benchmar
         for m, d in per.items():
             lines.append(f"| {m} | " + " | ".join(_fmt(d[k], 3) for k in _PAIRED) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _held_cells(h: dict[str, Any], worst: bool) -> list[str]:
+    """Cells of one held aggregate: cases, then per measure its mean [95 % CI], the worst
+    case (with ``worst``) and the cases beyond the target."""
+    cells = [f"{h['held_cases']}/{h['runs']}"]
+    for key in HELD_TARGETS:
+        e = h[key]
+        cells.append(_fmt(e["mean"], 3))
+        if worst:
+            w = e["worst"]
+            cells.append("-" if w is None else f"{w['value']:.3f} (seed {w['case_seed']})")
+        cells.append(f"{e['beyond']}/{e['mean']['n']}")
+    return cells
+
+
+def _held_head(worst: bool) -> list[str]:
+    head = ["cases held"]
+    for key, target in HELD_TARGETS.items():
+        label, unit = _HELD_LABELS[key], _HELD_UNITS[key]
+        head.append(f"{label} [{unit}]")
+        head += ["worst (case seed)"] if worst else []
+        head.append(f"> {target:g} {unit}")
+    return head
+
+
+def _held_lines(summary: dict[str, Any]) -> list[str]:
+    """The held-at-an-obstacle tables, per method and per world kind (none if no case was
+    held)."""
+    per = summary.get("held", {})
+    if not any(h["held_cases"] for h in per.values()):
+        return []
+    head = ["method", *_held_head(worst=True)]
+    out = ["", "## Held at an obstacle (no turn asked)", ""]
+    out += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    out += [f"| {m} | " + " | ".join(_held_cells(h, worst=True)) + " |" for m, h in per.items()]
+    head = ["method", "kind", *_held_head(worst=False)]
+    out += ["", "### Held at an obstacle by world kind", ""]
+    out += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for m, h in per.items():
+        for kind, hk in h["by_kind"].items():
+            out.append(f"| {m} | {kind} | " + " | ".join(_held_cells(hk, worst=False)) + " |")
+    return out
 
 
 def _ablation_lines(summary: dict[str, Any]) -> list[str]:

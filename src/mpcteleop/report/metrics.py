@@ -9,6 +9,7 @@ import numpy as np
 
 from ..avoidance.base import Status
 from ..sim.trace import Trace
+from .held import held_metrics
 
 __all__ = ["FORCE_ACTIVE_N", "cos_nu", "lateral_velocity", "run_metrics", "tracking_error"]
 
@@ -87,6 +88,7 @@ def run_metrics(trace: Trace) -> dict[str, Any]:
         "intervention_time_s": float(active.sum() * dt),
         "cos_nu_mean_active": float(cos_active.mean()) if cos_active.size else None,
         "operator_effort_n": float(np.linalg.norm(trace["f_m"][:, :2], axis=1).mean()),
+        **held_metrics(trace),
         "monitor_limited_s": float(limited.sum() * dt),
         "monitor_onsets": _rising_edges(limited),
         "mpc_solves": int(solve_ms.size),
