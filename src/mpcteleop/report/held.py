@@ -33,9 +33,9 @@ __all__ = [
     "yaw_reversals",
 ]
 
-# Planar speed below which the robot stands [m/s]: a tenth of the slowest speed the
-# simulated operators drive at (AUTO_SPEED_M_S = 0.2 m/s is below their median), yet above
-# the creep of a robot pressed against a wall by the velocity controller.
+# Planar speed below which the robot stands [m/s]: a tenth of the sweep's AUTO_SPEED_M_S
+# (0.2 m/s, below the operators' median speed), yet above the creep of a robot pushed at a
+# wall under an MPC (median 0.003-0.006 m/s: office.map, careless operator, seed 3).
 HELD_SPEED_M_S = 0.02
 # Footprint clearance below which the robot is *at an obstacle* [m]: the assistances stop it
 # a few centimetres to about 0.2 m from a wall (the MPCs at 0.07-0.09 m pushed at the office
