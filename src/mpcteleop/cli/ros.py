@@ -5,11 +5,13 @@ writes the run at RUN_DIR (a ``simulate --out`` folder) as a bag: OUT is the bag
 rosbag2 and the file for ROS 1 (:mod:`mpcteleop.ros.trace_export` lists the topics).
 
 ``mpcteleop replay BAG [--assist A] [--preset P] [--params F] [--sonar-topic T]
-[--pose-topic T] [--force-topic T] [--out DIR] [--force]`` runs the mapper and the
-assistance open loop over a recorded bag (:mod:`mpcteleop.ros.replay`). Without
-``--force-topic`` the operator's intent is derived from ``/RosAria/cmd_vel``, and the
-command says so. Exit status 0, 2 for bad input (a missing topic, a wrong type, stamps
-that go back, a truncated bag: the message names the topic or the offset).
+[--pose-topic T] [--force-topic T] [--cmd-topic T] [--clutch-topic T] [--out DIR] [--force]``
+runs the mapper and the assistance open loop over a recorded bag
+(:mod:`mpcteleop.ros.replay`). Without ``--force-topic`` the hand force is the recorded
+``/haptic/operator_wrench`` when the bag has it, else the operator's intent is derived from
+``/RosAria/cmd_vel``; the command and ``replay.json`` say which. Exit status 0, 2 for bad
+input (a missing topic, a wrong type, stamps or bag times that go back, a truncated bag:
+the message names the bag, the topic, the message index or the offset).
 
 The ``ros`` extra (``pip install mpcteleop[ros]``) provides rosbags, mcap and foxglove-sdk.
 """
@@ -63,6 +65,7 @@ def _replay(args: argparse.Namespace) -> int:
         sonar_topic=args.sonar_topic,
         force_topic=args.force_topic,
         cmd_topic=args.cmd_topic,
+        clutch_topic=args.clutch_topic,
     )
     with output_dir(args.out, option="--out", force=args.force, kind="replay") as tmp:
         summary: dict[str, Any] = replay_bag(
@@ -114,8 +117,17 @@ def add_replay_parser(sub: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--sonar-topic", default="/RosAria/sonar", help="PointCloud or PointCloud2")
     p.add_argument("--pose-topic", default="/RosAria/pose", help="nav_msgs/Odometry")
-    p.add_argument("--force-topic", help="WrenchStamped hand force (default: from cmd_vel)")
+    p.add_argument(
+        "--force-topic",
+        help="WrenchStamped hand force (default: /haptic/operator_wrench if the bag has it, "
+        "else derived from --cmd-topic)",
+    )
     p.add_argument("--cmd-topic", default="/RosAria/cmd_vel", help="Twist, without a force topic")
+    p.add_argument(
+        "--clutch-topic",
+        help="std_msgs/Bool clutch of the haptic device, nothing felt while held "
+        "(default: /haptic/clutch if the bag has it, else never held)",
+    )
     p.add_argument("--out", default="out/replay", help="output folder (default out/replay)")
     add_force_option(p, "replay folder at --out")
     add_params_options(p)

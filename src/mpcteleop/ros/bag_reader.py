@@ -3,21 +3,25 @@
 Reads ROS 1 bags and rosbag2 bags (MCAP or sqlite3) through ``rosbags``' ``AnyReader``:
 odometry (``nav_msgs/Odometry``), sonar (``sensor_msgs/PointCloud`` as RosAria publishes
 it, or ``PointCloud2`` with float ``x``, ``y`` fields), and the hand force
-(``geometry_msgs/WrenchStamped``) or, without one, the command (``geometry_msgs/Twist``).
-Stamps are the messages' header stamps (the bag's receive time for the unstamped Twist).
+(``geometry_msgs/WrenchStamped``: the recorded ``/haptic/operator_wrench`` by default, when
+the bag has it) or, without one, the command (``geometry_msgs/Twist``), and the haptic
+device's clutch (``std_msgs/Bool``, ``/haptic/clutch``) when the bag has it. Stamps are the
+messages' header stamps (the bag time for the unstamped Twist and Bool).
 
 Every problem a user can fix is a :class:`~mpcteleop.errors.BagError` naming the bag and
 the topic: a file or folder that is not a bag (another suffix, a folder without
 ``metadata.yaml``, contents rosbags cannot parse), a missing topic (with the topics the bag
-has), a wrong type, a stamp earlier than the one before it (with its index), a bag that
-cannot be read to its end (the message count reached, the storage's own message).
+has), a wrong type, a stamp earlier than the one before it (with its index), a bag time
+(the record log time) earlier than the one written before it in its topic (with its index;
+``rosbags`` would re-sort it silently), a bag that cannot be read to its end (the message
+count reached, the storage's own message).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,14 +34,19 @@ from ..params import SystemParams
 from ..teleop import operator_force_for_command
 from .frames import to_base, yaw_of
 from .messages import ros2_typestore
+from .replay_times import format_ns, written_times
 
-__all__ = ["Recording", "open_reader", "read_recording"]
+__all__ = ["CLUTCH_TOPIC", "FORCE_TOPIC", "Recording", "open_reader", "read_recording"]
+
+FORCE_TOPIC = "/haptic/operator_wrench"  # the project's recorded hand force f_m
+CLUTCH_TOPIC = "/haptic/clutch"  # the haptic device's clutch (True: held, indexing)
 
 _WORLD_FRAMES = frozenset({"odom", "map", "world"})
 _POSE_TYPES = ("nav_msgs/msg/Odometry",)
 _SONAR_TYPES = ("sensor_msgs/msg/PointCloud", "sensor_msgs/msg/PointCloud2")
 _FORCE_TYPES = ("geometry_msgs/msg/WrenchStamped",)
 _CMD_TYPES = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
+_CLUTCH_TYPES = ("std_msgs/msg/Bool",)
 _PC2_FLOATS = {7: "f4", 8: "f8"}  # sensor_msgs/PointField FLOAT32, FLOAT64
 _BAG_SUFFIXES = (".bag", ".mcap", ".db3")  # the files rosbags' AnyReader opens by themselves
 
@@ -55,6 +64,11 @@ class Recording:
         per transducer of the parameters, NaN for no echo
     force_ns : (F,) hand-force stamps; force : (F, 3) f_m [N, N, N m]
     force_source : how the force was obtained (a topic, or derived from cmd_vel)
+    force_topic : the topic it was read from; force_recorded : True for a recorded hand
+        force (WrenchStamped), False for one derived from cmd_vel
+    clutch_topic : the clutch's topic, None if the bag has none (never held, then);
+        clutch_ns : (C,) its stamps; clutch : (C,) bool, held from each stamp to the next
+    t0_ns : the first stamp of the messages read (the replay's time origin)
     notes : what the reader assumed, for the user
     """
 
@@ -67,6 +81,12 @@ class Recording:
     force_ns: np.ndarray
     force: FloatArray
     force_source: str
+    force_topic: str = FORCE_TOPIC
+    force_recorded: bool = True
+    clutch_topic: str | None = None
+    clutch_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    clutch: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    t0_ns: int = 0
     notes: tuple[str, ...] = ()
 
 
@@ -109,10 +129,32 @@ def _connections(reader: AnyReader, bag: Path, topic: str, allowed: tuple[str, .
     return conns
 
 
+def _check_bag_times(bag: Path, topic: str, conns: list[Any]) -> None:
+    """Refuse a topic whose bag times go back in the order its messages were written."""
+    try:
+        ns = written_times(conns)
+    except Exception as exc:  # a storage that cannot be scanned to its end
+        raise BagError(
+            f"{bag}: topic {topic}: the bag cannot be read (truncated or corrupt): {exc}"
+        ) from None
+    if ns is None:
+        return
+    back = np.flatnonzero(np.diff(ns) < 0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise BagError(
+            f"{bag}: topic {topic}: bag times go back at message {i}: "
+            f"{format_ns(int(ns[i]))} after {format_ns(int(ns[i - 1]))} "
+            "(the record log times, as written; the bag is out of order)"
+        )
+
+
 def _messages(reader: AnyReader, bag: Path, conns: list[Any]) -> Iterator[tuple[int, Any]]:
-    """(bag time [ns], message) of ``conns``; a read that fails names the message reached."""
+    """(bag time [ns], message) of ``conns``; a read that fails names the message reached,
+    bag times that go back as written are refused (:func:`_check_bag_times`)."""
     count = 0
     topic = conns[0].topic
+    _check_bag_times(bag, topic, conns)
     it = reader.messages(connections=conns)
     while True:
         try:
@@ -139,7 +181,7 @@ def _check_order(bag: Path, topic: str, ns: np.ndarray) -> None:
         i = int(back[0]) + 1
         raise BagError(
             f"{bag}: topic {topic}: stamps go back at message {i}: "
-            f"{ns[i] * 1e-9:.9f} s after {ns[i - 1] * 1e-9:.9f} s"
+            f"{format_ns(int(ns[i]))} after {format_ns(int(ns[i - 1]))}"
         )
 
 
@@ -187,14 +229,18 @@ def read_recording(
     sonar_topic: str = "/RosAria/sonar",
     force_topic: str | None = None,
     cmd_topic: str = "/RosAria/cmd_vel",
+    clutch_topic: str | None = None,
 ) -> Recording:
     """Read the robot's odometry, sonar and hand force (or cmd_vel) from the bag at ``path``.
 
-    Without ``force_topic`` the operator's intent is derived from ``cmd_topic`` through
+    The hand force is read from ``force_topic``, or without one from :data:`FORCE_TOPIC`
+    when the bag has it (the force the loop recorded: what the MPC saw). Failing both, the
+    operator's intent is derived from ``cmd_topic`` through
     :func:`~mpcteleop.teleop.operator_force_for_command` at the heading of the latest pose,
-    and :attr:`Recording.force_source` says so. Echoes farther from the robot centre than
-    the sonar's range plus the transducer offset are taken as no echo (ARIA reports its
-    maximum range when nothing answers).
+    and :attr:`Recording.force_source` says so. The clutch is read the same way from
+    ``clutch_topic`` or :data:`CLUTCH_TOPIC` (none: never held). Echoes farther from the
+    robot centre than the sonar's range plus the transducer offset are taken as no echo
+    (ARIA reports its maximum range when nothing answers).
     """
     bag = Path(path)
     reader = open_reader(bag)
@@ -202,10 +248,18 @@ def read_recording(
     try:
         pose_conns = _connections(reader, bag, pose_topic, _POSE_TYPES)
         sonar_conns = _connections(reader, bag, sonar_topic, _SONAR_TYPES)
+        have = {c.topic for c in reader.connections}
+        if force_topic is None and FORCE_TOPIC in have:
+            force_topic = FORCE_TOPIC
         if force_topic is not None:
             force_conns = _connections(reader, bag, force_topic, _FORCE_TYPES)
         else:
             force_conns = _connections(reader, bag, cmd_topic, _CMD_TYPES)
+        if clutch_topic is None and CLUTCH_TOPIC in have:
+            clutch_topic = CLUTCH_TOPIC
+        clutch_conns = (
+            None if clutch_topic is None else _connections(reader, bag, clutch_topic, _CLUTCH_TYPES)
+        )
 
         pose_ns, pose, xd = [], [], []
         for _, msg in _messages(reader, bag, pose_conns):
@@ -247,6 +301,7 @@ def read_recording(
                 w = msg.wrench
                 force.append((w.force.x, w.force.y, w.torque.z))
             source = f"recorded hand force {force_topic}"
+            read_from = force_topic
         else:
             stamped = force_conns[0].msgtype.endswith("TwistStamped")
             for ns, msg in _messages(reader, bag, force_conns):
@@ -260,12 +315,20 @@ def read_recording(
                 force.append(tuple(f))
             source = (
                 f"derived from {cmd_topic} through the inverse of the teleoperation map "
-                "(steady state, no force topic given)"
+                f"(steady state; the bag has no {FORCE_TOPIC} and no force topic was given)"
             )
+            read_from = cmd_topic
         force_ns_a = np.asarray(force_ns, dtype=np.int64)
-        _check_order(bag, force_topic or cmd_topic, force_ns_a)
+        _check_order(bag, read_from, force_ns_a)
+
+        # Bool has no header: its bag time is its stamp. Held from each message to the next.
+        clutch_ns, clutch = [], []
+        for ns, msg in _messages(reader, bag, clutch_conns) if clutch_conns else ():
+            clutch_ns.append(ns)
+            clutch.append(bool(msg.data))
     finally:
         reader.close()
+    firsts = [int(a[0]) for a in (pose_ns_a, sweep_ns_a, force_ns_a) if a.size]
     return Recording(
         source=str(bag),
         pose_ns=pose_ns_a,
@@ -276,5 +339,11 @@ def read_recording(
         force_ns=force_ns_a,
         force=np.asarray(force, dtype=float).reshape(-1, 3),
         force_source=source,
+        force_topic=read_from,
+        force_recorded=read_from == force_topic,
+        clutch_topic=clutch_topic,
+        clutch_ns=np.asarray(clutch_ns, dtype=np.int64),
+        clutch=np.asarray(clutch, dtype=bool),
+        t0_ns=min(firsts),
         notes=tuple(notes),
     )

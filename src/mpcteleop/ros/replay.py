@@ -2,8 +2,9 @@
 what the operator would have felt written beside it.
 
 The output folder holds ``replay.json`` (what was replayed and how: bag, topics, where the
-hand force came from, the parameters), ``felt.csv`` (per pose: the held corrective command
-c_d and the felt force f_c), ``segments.json`` (the final segment stack, and the stack each
+hand force came from, the parameters), ``felt.csv`` (per pose: its time since the
+recording's first message, its stamp, the held corrective command c_d, the felt force f_c
+and the clutch), ``segments.json`` (the final segment stack, and the stack each
 time a sweep changed it), ``solves.json`` (status counts and solve-time statistics),
 ``replay.png``, and a bag (``bag/``, rosbag2 MCAP; ``replay.bag`` for a ROS 1 input)
 holding every message of the input plus ``/mpc/*`` and ``/haptic/felt_wrench``, to open
@@ -42,12 +43,15 @@ _ADDED = ("/mpc/predicted_path", "/mpc/obstacles", "/mpc/status", "/haptic/felt_
 
 @dataclass(frozen=True)
 class ReplayOptions:
-    """The topics to read (RosAria's names by default) and the hand-force topic, if any."""
+    """The topics to read (RosAria's names by default). ``force_topic`` None: the recorded
+    ``/haptic/operator_wrench`` if the bag has it, else the force derived from
+    ``cmd_topic``; ``clutch_topic`` None: ``/haptic/clutch`` if the bag has it, else none."""
 
     pose_topic: str = "/RosAria/pose"
     sonar_topic: str = "/RosAria/sonar"
     force_topic: str | None = None
     cmd_topic: str = "/RosAria/cmd_vel"
+    clutch_topic: str | None = None
 
 
 def solve_statistics(res: OpenLoopResult) -> dict[str, Any]:
@@ -68,21 +72,34 @@ def solve_statistics(res: OpenLoopResult) -> dict[str, Any]:
     }
 
 
+FELT_HEADER = "t_s,stamp_ns,c_d_x,c_d_y,c_d_theta,f_c_x,f_c_y,f_c_theta,clutch"
+
+
 def _write_felt(path: Path, res: OpenLoopResult) -> None:
-    header = "t_s,c_d_x,c_d_y,c_d_theta,f_c_x,f_c_y,f_c_theta"
-    rows = np.column_stack((res.pose_ns * 1e-9, res.c_d_held, res.felt))
-    np.savetxt(path, rows, delimiter=",", header=header, comments="", fmt="%.9g")
+    """One row per pose: t_s [s] since the recording's first message (to the ns), the
+    pose's header stamp [ns] as recorded, c_d [m/s, m/s, rad/s], f_c [N, N, N m] (every
+    digit a float64 holds) and the clutch (1: held, nothing felt)."""
+    with path.open("w", encoding="utf-8") as f:
+        f.write(FELT_HEADER + "\n")
+        rows = zip(
+            res.pose_t_s.tolist(), res.pose_ns.tolist(), res.c_d_held.tolist(),
+            res.felt.tolist(), res.clutch.tolist(), strict=True,
+        )  # fmt: skip
+        for t, ns, c, fc, idx in rows:
+            values = ",".join(repr(float(v)) for v in (*c, *fc))
+            f.write(f"{t:.9f},{ns},{values},{int(idx)}\n")
 
 
 def _write_segments(path: Path, res: OpenLoopResult) -> None:
     """The final stack, and the stack each time it changed (a new sweep), in odom [m]."""
     changes, last = [], None
-    for s, seg in zip(res.solve_ns.tolist(), res.segments_at_solve, strict=True):
+    for t, seg in zip(res.solve_t_s.tolist(), res.segments_at_solve, strict=True):
         if seg is not last:
-            changes.append({"t_s": s * 1e-9, "segments": np.asarray(seg).tolist()})
+            changes.append({"t_s": t, "segments": np.asarray(seg).tolist()})
             last = seg
     doc = {
         "frame": ODOM_FRAME,
+        "t0_ns": res.t0_ns,  # t_s is the time since this stamp [s]
         "columns": ["x1_m", "y1_m", "x2_m", "y2_m"],
         "final": np.asarray(res.segments).tolist(),
         "changes": changes,
@@ -165,6 +182,7 @@ def replay_bag(
         sonar_topic=options.sonar_topic,
         force_topic=options.force_topic,
         cmd_topic=options.cmd_topic,
+        clutch_topic=options.clutch_topic,
     )
     res = run_open_loop(rec, params, assist, progress=progress)
     is_ros1 = bag_path.is_file()
@@ -186,13 +204,19 @@ def replay_bag(
         "topics": {
             "pose": options.pose_topic,
             "sonar": options.sonar_topic,
-            "force": options.force_topic,
-            "cmd_vel": options.cmd_topic if options.force_topic is None else None,
+            "force": rec.force_topic,
+            "clutch": rec.clutch_topic,
+        },
+        "force": {
+            "topic": rec.force_topic,
+            "source": "recorded" if rec.force_recorded else "from cmd_vel",
         },
         "force_source": rec.force_source,
+        "t0_ns": rec.t0_ns,  # felt.csv's and segments.json's t_s count from this stamp
         "notes": list(rec.notes),
         "duration_s": duration_s,
         "poses": len(rec.pose_ns),
+        "clutch_poses": int(res.clutch.sum()),
         "sweeps": len(rec.sweep_ns),
         "solves": stats["solves"],
         "felt_force_max": np.abs(res.felt).max(axis=0) if res.felt.size else None,
