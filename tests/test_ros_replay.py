@@ -1,8 +1,9 @@
 """Replay of robot bags through the mapper and the assistance, open loop.
 
-An exported closed-loop run replays to the same segments and felt force when fed the same
-hand forces; a bag written outside the project (rosbags' own writer, RosAria names,
-PointCloud2 sonar, no force topic) replays; bad bags exit 2 naming the topic or offset.
+An exported closed-loop run replays, on its recorded hand force and clutch, to the loop's
+felt force in every row (to the float32 echoes' rounding); a bag written outside the
+project (rosbags' own writer, RosAria names, PointCloud2 sonar, no force topic) replays on
+cmd_vel, epoch-stamped too; bad bags (stamps or bag times that go back) exit 2 naming them.
 """
 
 from __future__ import annotations
