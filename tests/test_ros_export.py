@@ -63,6 +63,8 @@ def test_topics_types_and_counts_follow_the_rates(trace: Trace, exported) -> Non
     types = msgs["__types__"][0][1]
     assert types["/RosAria/pose"] == "nav_msgs/msg/Odometry"
     assert types["/RosAria/sonar"] == "sensor_msgs/msg/PointCloud"
+    assert types["/RosAria/sonar_pointcloud2"] == "sensor_msgs/msg/PointCloud2"
+    assert types["/map"] == "nav_msgs/msg/OccupancyGrid"
     assert types["/mpc/obstacles"] == "visualization_msgs/msg/MarkerArray"
     assert types["/mpc/status"] == "diagnostic_msgs/msg/DiagnosticArray"
     n, m, s = len(trace["t"]), len(trace["sonar_t"]), len(trace["mpc_t"])
@@ -78,14 +80,14 @@ def test_topics_types_and_counts_follow_the_rates(trace: Trace, exported) -> Non
     ):
         assert len(msgs[topic]) == per_pose, topic
     assert len(msgs["/haptic/operator_wrench"]) == n
-    assert len(msgs["/RosAria/sonar"]) == m
+    assert len(msgs["/RosAria/sonar"]) == len(msgs["/RosAria/sonar_pointcloud2"]) == m
     for i in range(8):
         assert len(msgs[f"/RosAria/sonar_range/{i}"]) == m
     for topic in ("/mpc/predicted_path", "/mpc/status"):
         assert len(msgs[topic]) == s, topic
     # The obstacle model is sent when it changes: at the first solve after each sweep.
     assert len(msgs["/mpc/obstacles"]) == m
-    assert len(msgs["/tf_static"]) == 1 and len(msgs["/map_walls"]) == 1
+    assert len(msgs["/tf_static"]) == len(msgs["/map_walls"]) == len(msgs["/map"]) == 1
 
 
 def test_poses_forces_and_commands_equal_the_trace(trace: Trace, exported) -> None:
@@ -153,7 +155,7 @@ def test_sonar_points_and_ranges_equal_the_trace(trace: Trace, exported) -> None
         np.testing.assert_allclose(got, want, rtol=1e-6)
         first = msgs[f"/RosAria/sonar_range/{i}"][0][1]
         assert first.header.frame_id == f"sonar_{i}" and first.radiation_type == 0
-    static = msgs["/tf_static"][0][1].transforms
+    static = [t for t in msgs["/tf_static"][0][1].transforms if t.header.frame_id == "base_link"]
     assert [t.child_frame_id for t in static] == [f"sonar_{i}" for i in range(8)]
     for t, (x, y, heading_deg) in zip(static, params.sonar.units, strict=True):
         assert (t.transform.translation.x, t.transform.translation.y) == pytest.approx((x, y))
@@ -197,7 +199,7 @@ def test_solves_walls_and_manifest(trace: Trace, exported) -> None:
         t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
         for t in meta["topics_with_message_count"]
     }
-    for topic in ("/tf_static", "/map_walls"):  # latched: late subscribers get them
+    for topic in ("/tf_static", "/map_walls", "/map"):  # latched: late subscribers get them
         assert qos[topic][0]["durability"] == "transient_local", topic
     assert qos["/tf"] == []
 

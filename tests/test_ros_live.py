@@ -43,7 +43,7 @@ def _frame(t: float) -> Snapshot:
         sonar_points=np.array([[1.9, 0.1], [np.nan, np.nan], [1.95, -0.2]]),
         solves=1, points=np.zeros((0, 2)), segments=np.array([[1.98, -0.5, 1.98, 0.5]]),
         predicted=np.array([[0.5, -0.25, 0.3], [0.6, -0.2, 0.3], [np.nan, np.nan, np.nan]]),
-        status=0, solve_ms=0.3,
+        status=2, solve_ms=0.3, active_constraints=4,
     )  # fmt: skip
 
 
@@ -101,7 +101,9 @@ def test_server_advertises_and_sends_decodable_messages() -> None:
     tf = msgs["/tf"].transforms
     assert (tf[0].parent_frame_id, tf[0].child_frame_id) == ("odom", "base_link")
     assert (tf[0].translation.x, tf[0].translation.y) == pytest.approx((0.5, -0.25))
-    assert [t.child_frame_id for t in tf[1:]] == [f"sonar_{i}" for i in range(8)]
+    assert [t.child_frame_id for t in tf if t.parent_frame_id == "base_link"] == [
+        f"sonar_{i}" for i in range(8)
+    ]
     walls = msgs["/map_walls"].entities[0].lines[0].points
     np.testing.assert_allclose([(p.x, p.y) for p in walls], WALLS.reshape(-1, 2))
     cloud = msgs["/RosAria/sonar"]
@@ -109,8 +111,22 @@ def test_server_advertises_and_sends_decodable_messages() -> None:
     np.testing.assert_allclose(xyz[:, :2], [[1.9, 0.1], [1.95, -0.2]], rtol=1e-6)  # NaN dropped
     plan = msgs["/mpc/predicted_path"].entities[0].lines[0].points
     np.testing.assert_allclose([(p.x, p.y) for p in plan], [(0.5, -0.25), (0.6, -0.2)])
-    assert msgs["/haptic/felt_wrench"].x == pytest.approx(-1.5)
-    assert msgs["/mpc/status"]["c_d"] == pytest.approx([-0.1, 0.0, 0.0])
+    # The wrenches as geometry_msgs/WrenchStamped lays them out: stamped, in odom.
+    assert channels["/haptic/felt_wrench"]["schemaName"] == "mpcteleop.WrenchStamped"
+    felt = msgs["/haptic/felt_wrench"]
+    assert felt["header"]["frame_id"] == "odom"
+    assert felt["header"]["stamp"] == msgs["/mpc/status"]["timestamp"]
+    force, torque = felt["wrench"]["force"], felt["wrench"]["torque"]
+    assert (force["x"], force["y"], torque["z"]) == pytest.approx((-1.5, 0.25, 0.0))
+    hand = msgs["/haptic/operator_wrench"]["wrench"]
+    assert (hand["force"]["x"], hand["torque"]["z"], hand["force"]["z"]) == (3.0, 0.1, 0.0)
+    # The status the bag's DiagnosticArray holds: name, level, message, solve time, constraints.
+    status = msgs["/mpc/status"]
+    assert (status["name"], status["level"], status["message"]) == ("mpc", 1, "soft")
+    assert (status["status"], status["solve_ms"], status["active_constraints"]) == (2, 0.3, 4)
+    assert status["c_d"] == pytest.approx([-0.1, 0.0, 0.0])
+    to_odom = [t for t in tf if t.child_frame_id == "odom"]
+    assert len(to_odom) == 1 and to_odom[0].parent_frame_id == "map"
     assert msgs["/robot/footprint"].entities[0].frame_id == "base_link"
 
 
@@ -143,6 +159,10 @@ def test_loop_shows_the_observer_the_recorded_ticks() -> None:
         for key in ("f_m", "f_c", "c_d"):
             np.testing.assert_array_equal(getattr(frame, key), trace[key][n])
         np.testing.assert_array_equal(frame.x_s, trace["x_s"][n + 1])
+        last = frame.solves - 1  # the step the live status shows, as the bag records it
+        assert frame.status == trace["mpc_status"][last]
+        assert frame.active_constraints == trace["mpc_active_constraints"][last]
+    assert max(f.active_constraints for f in frames) > 0
     last_sweep = frames[-1].sweep - 1
     np.testing.assert_array_equal(frames[-1].sonar_points, trace["sonar_points"][last_sweep])
 
@@ -160,6 +180,7 @@ def test_simulate_serves_foxglove_and_writes_the_bag(tmp_path: Path) -> None:
     assert run.returncode == 0, run.stderr
     assert "serving the run to Foxglove at ws://127.0.0.1:" in run.stderr
     with AnyReader([tmp_path / "bag"]) as reader:
+        assert reader.start_time == 1_704_067_200 * 10**9  # epoch by default: 2024, seed 0
         assert reader.topics["/haptic/operator_wrench"].msgcount == 500
         assert reader.topics["/RosAria/pose"].msgcount == 50
     meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())

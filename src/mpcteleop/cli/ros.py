@@ -1,8 +1,10 @@
 """``mpcteleop export`` and ``mpcteleop replay``: runs as ROS bags, robot bags through the MPC.
 
-``mpcteleop export RUN_DIR OUT [--format rosbag2-mcap|rosbag2-sqlite3|ros1] [--force]``
-writes the run at RUN_DIR (a ``simulate --out`` folder) as a bag: OUT is the bag folder for
-rosbag2 and the file for ROS 1 (:mod:`mpcteleop.ros.trace_export` lists the topics).
+``mpcteleop export RUN_DIR OUT [--format rosbag2-mcap|rosbag2-sqlite3|ros1]
+[--stamp-origin epoch|zero] [--force]`` writes the run at RUN_DIR (a ``simulate --out``
+folder) as a bag: OUT is the bag folder for rosbag2 and the file for ROS 1
+(:mod:`mpcteleop.ros.trace_export` lists the topics). Stamps start at a fixed date of the
+run's seed (``epoch``, the default: 2024-01-01T00:00:00Z + seed s) or at 0 (``zero``).
 
 ``mpcteleop replay BAG [--assist A] [--preset P] [--params F] [--sonar-topic T]
 [--pose-topic T] [--force-topic T] [--out DIR] [--force]`` runs the mapper and the
@@ -27,6 +29,11 @@ from .args import add_force_option, add_params_options, params_from_args
 __all__ = ["add_export_parser", "add_replay_parser", "add_ros_option", "ros_imports"]
 
 _FORMATS = ("rosbag2-mcap", "rosbag2-sqlite3", "ros1")
+_ORIGINS = ("epoch", "zero")  # ros.topics.STAMP_ORIGINS (not imported: rosbags may be absent)
+_ORIGIN_HELP = (
+    "stamps from a fixed date of the run's seed, 2024-01-01T00:00:00Z + seed s (epoch, the "
+    "default; ROS reads a zero stamp as unset), or from 0 (zero)"
+)
 
 
 def ros_imports(*modules: str) -> None:
@@ -46,8 +53,11 @@ def _export(args: argparse.Namespace) -> int:
     from ..sim.trace import Trace
 
     trace = Trace.load(args.run_dir)
-    count = export_trace(trace, args.out, args.format, force=args.force, option="OUT")
-    print(f"wrote {args.out} ({args.format}, {count} messages)")
+    count = export_trace(
+        trace, args.out, args.format, force=args.force, option="OUT",
+        stamp_origin=args.stamp_origin,
+    )  # fmt: skip
+    print(f"wrote {args.out} ({args.format}, stamps from {args.stamp_origin}, {count} messages)")
     return 0
 
 
@@ -93,6 +103,7 @@ def add_export_parser(sub: Any) -> argparse.ArgumentParser:
         default="rosbag2-mcap",
         help="bag format (default rosbag2-mcap)",
     )
+    p.add_argument("--stamp-origin", choices=_ORIGINS, default="epoch", help=_ORIGIN_HELP)
     add_force_option(p, "bag at OUT")
     p.set_defaults(func=_export)
     return p
@@ -124,8 +135,12 @@ def add_replay_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def add_ros_option(parser: argparse.ArgumentParser) -> None:
-    """``simulate``'s ``--bag OUT`` and ``--foxglove [HOST:PORT]``."""
+    """``simulate``'s ``--bag OUT [--stamp-origin epoch|zero]`` and ``--foxglove
+    [HOST:PORT]``."""
     parser.add_argument("--bag", metavar="OUT", help="also write the run as a rosbag2 MCAP bag")
+    parser.add_argument(
+        "--stamp-origin", choices=_ORIGINS, default=None, help=f"with --bag: {_ORIGIN_HELP}"
+    )
     parser.add_argument(
         "--foxglove",
         nargs="?",

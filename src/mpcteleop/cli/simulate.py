@@ -9,6 +9,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from ..errors import ConfigError
 from ..outputs import check_output_dir, output_dir
 from .args import (
     add_force_option,
@@ -82,6 +83,10 @@ def run_simulate(args: argparse.Namespace) -> int:
     params = params_from_args(args)
     if args.duration is not None:
         check_duration(args.duration, params, "--duration", assisted=args.assist != "none")
+    if args.stamp_origin is not None and args.bag is None:
+        raise ConfigError(
+            f"--stamp-origin {args.stamp_origin}: it sets the stamps of --bag; add --bag OUT"
+        )
     if args.bag is not None:
         ros_imports("rosbags")
     if args.foxglove is not None:
@@ -107,9 +112,12 @@ def run_simulate(args: argparse.Namespace) -> int:
     if args.bag is not None:
         from ..ros.trace_export import export_trace
 
-        labels = {"preset": args.preset}
-        count = export_trace(trace, args.bag, force=args.force, option="--bag", labels=labels)
-        print(f"wrote {args.bag} (rosbag2-mcap, {count} messages)")
+        origin: Any = args.stamp_origin or "epoch"  # argparse's choices: epoch, zero
+        count = export_trace(
+            trace, args.bag, force=args.force, option="--bag", labels={"preset": args.preset},
+            stamp_origin=origin,
+        )  # fmt: skip
+        print(f"wrote {args.bag} (rosbag2-mcap, stamps from {origin}, {count} messages)")
     print(
         f"{metrics['scenario']}: assist={metrics['assist']} operator={metrics['operator']} "
         f"seed={metrics['seed']} collisions={metrics['collisions']} "

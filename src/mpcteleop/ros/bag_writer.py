@@ -69,7 +69,8 @@ class BagSink:
     def add_topic(
         self, topic: str, typename: str, msgdef: str | None = None, digest: str | None = None
     ) -> None:
-        """Declare ``topic``; latched topics (``/tf_static``, ``/map_walls``) are marked so.
+        """Declare ``topic``; latched topics (``/tf_static``, ``/map_walls``, ``/map``) are
+        marked so (transient-local durability in the offered QoS; ``latching=1`` in ROS 1).
 
         ``msgdef`` and ``digest`` copy a connection of another bag (a type this typestore
         may not know).
@@ -102,14 +103,15 @@ class BagSink:
         """Write one serialised message of a declared topic at ``ns`` [ns]."""
         self._writer.write(self._connections[topic], ns, data)  # type: ignore[arg-type]
 
-    def set_manifest(self, text: str) -> None:
+    def set_manifest(self, text: str, ns: int = 0) -> None:
         """The run's manifest (JSON): rosbag2 metadata's ``custom_data``; ROS 1 bags have no
-        metadata block, so there it is the latched topic ``/mpcteleop/manifest`` at t = 0."""
+        metadata block, so there it is the latched topic ``/mpcteleop/manifest`` at ``ns``
+        [ns] (the bag's first stamp)."""
         if isinstance(self._writer, Ros1Writer):
             self.add_topic(MANIFEST_TOPIC, MANIFEST_TYPE)
             self.write(
                 MANIFEST_TOPIC,
-                0,
+                ns,
                 self.messages.serialize(self.messages.string(text), MANIFEST_TYPE),
             )
         else:

@@ -2,10 +2,14 @@
 
 :class:`LiveView` starts a server (127.0.0.1:8765 by default: loopback, so a run is not
 visible to the network unless asked) and publishes, on the exported bag's topic names,
-schemas Foxglove draws natively: ``/tf`` (FrameTransforms: odom -> base_link -> sonar_N),
-``/RosAria/sonar`` (PointCloud of the latest sweep, in odom), ``/map_walls``, ``/robot/footprint``,
-``/mpc/predicted_path`` and ``/mpc/obstacles`` (SceneUpdate), ``/haptic/operator_wrench``
-and ``/haptic/felt_wrench`` (Vector3 [N, N, N m]), ``/mpc/status`` (JSON).
+schemas Foxglove draws natively: ``/tf`` (FrameTransforms: map -> odom -> base_link ->
+sonar_N), ``/RosAria/sonar`` (PointCloud of the latest sweep, in odom), ``/map_walls``,
+``/robot/footprint``, ``/mpc/predicted_path`` and ``/mpc/obstacles`` (SceneUpdate). What
+Foxglove has no schema for goes out as JSON with a JSON schema, laid out as the bag's ROS
+message: ``/haptic/operator_wrench`` and ``/haptic/felt_wrench`` as
+``geometry_msgs/WrenchStamped`` (header with stamp and frame ``odom``; force [N], torque
+[N m]), ``/mpc/status`` with the fields of the bag's DiagnosticStatus (name, level,
+message, status, solve time, active constraints; :mod:`.status`) and the command ``c_d``.
 
 Use :meth:`LiveView.observe` as the loop's ``observer`` (it reads the simulation's
 :class:`~mpcteleop.sim.snapshot.Snapshot`). Stamps are the wall clock at the
@@ -29,12 +33,47 @@ from ..geometry import FloatArray, split_point_rows
 from ..params import SystemParams
 from ..sim.snapshot import Snapshot
 from ..sonar import transducer_poses
-from .topics import BASE_FRAME, ODOM_FRAME, sonar_frame
+from .status import STATUS_NAME, status_level, status_message
+from .topics import BASE_FRAME, MAP_FRAME, ODOM_FRAME, sonar_frame
 
 __all__ = ["DEFAULT_ADDRESS", "LiveView", "parse_address"]
 
 DEFAULT_ADDRESS = "127.0.0.1:8765"
 _STATIC_EVERY_S = 1.0
+
+_NUMBER = {"type": "number"}
+_INTEGER = {"type": "integer"}
+_TIME = {"type": "object", "properties": {"sec": _INTEGER, "nsec": _INTEGER}}
+_XYZ = {"type": "object", "properties": {k: {"type": ["number", "null"]} for k in "xyz"}}
+# geometry_msgs/WrenchStamped's layout; times as Foxglove's JSON has them (sec, nsec).
+WRENCH_SCHEMA = {
+    "title": "mpcteleop.WrenchStamped",
+    "type": "object",
+    "properties": {
+        "header": {
+            "type": "object",
+            "properties": {"stamp": _TIME, "frame_id": {"type": "string"}},
+        },
+        "wrench": {"type": "object", "properties": {"force": _XYZ, "torque": _XYZ}},
+    },
+}
+STATUS_SCHEMA = {
+    "title": "mpcteleop.Status",
+    "type": "object",
+    "properties": {
+        "timestamp": _TIME,
+        "t_s": _NUMBER,
+        "name": {"type": "string"},
+        "level": {"type": "integer", "description": "0 OK, 1 WARN (the fallback acted), 2 ERROR"},
+        "message": {"type": "string", "description": "the status's name"},
+        "status": _INTEGER,
+        "solve_ms": {"type": ["number", "null"], "description": "the solve's wall time [ms]"},
+        "active_constraints": _INTEGER,
+        "solves": _INTEGER,
+        "monitor_share": {"type": ["number", "null"]},
+        "c_d": {"type": "array", "items": {"type": ["number", "null"]}},
+    },
+}
 
 
 def parse_address(text: str) -> tuple[str, int]:
@@ -53,6 +92,43 @@ def parse_address(text: str) -> tuple[str, int]:
 
 def _time(ns: int) -> fm.Timestamp:
     return fm.Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
+
+
+def _json_time(ns: int) -> dict[str, int]:
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def _number(v: float) -> float | None:
+    """A JSON number (no NaN in JSON: a value that is not finite goes out as null)."""
+    f = float(v)
+    return f if math.isfinite(f) else None
+
+
+def wrench_json(ns: int, frame: str, f: FloatArray) -> dict[str, object]:
+    """A task-space force (f_x [N], f_y [N], tau_z [N m]) as a WrenchStamped-like dict."""
+    fx, fy, tz = (_number(v) for v in np.asarray(f, dtype=float)[:3])
+    return {
+        "header": {"stamp": _json_time(ns), "frame_id": frame},
+        "wrench": {"force": {"x": fx, "y": fy, "z": 0.0}, "torque": {"x": 0.0, "y": 0.0, "z": tz}},
+    }
+
+
+def status_json(ns: int, frame: Snapshot) -> dict[str, object]:
+    """The last assistance step of ``frame`` as the bag's ``/mpc/status`` holds it."""
+    status = int(frame.status)
+    return {
+        "timestamp": _json_time(ns),
+        "t_s": float(frame.t_s),
+        "name": STATUS_NAME,
+        "level": status_level(status),
+        "message": status_message(status),
+        "status": status,
+        "solve_ms": _number(frame.solve_ms),
+        "active_constraints": int(frame.active_constraints),
+        "solves": int(frame.solves),
+        "monitor_share": _number(frame.monitor),
+        "c_d": [_number(v) for v in frame.c_d],
+    }
 
 
 def _yaw(theta: float) -> fm.Quaternion:
@@ -150,9 +226,9 @@ class LiveView:
         self.footprint = ch.SceneUpdateChannel("/robot/footprint", context=c)
         self.path = ch.SceneUpdateChannel("/mpc/predicted_path", context=c)
         self.obstacles = ch.SceneUpdateChannel("/mpc/obstacles", context=c)
-        self.f_m = ch.Vector3Channel("/haptic/operator_wrench", context=c)
-        self.f_c = ch.Vector3Channel("/haptic/felt_wrench", context=c)
-        self.status = foxglove.Channel("/mpc/status", context=c, message_encoding="json")
+        self.f_m = foxglove.Channel("/haptic/operator_wrench", schema=WRENCH_SCHEMA, context=c)
+        self.f_c = foxglove.Channel("/haptic/felt_wrench", schema=WRENCH_SCHEMA, context=c)
+        self.status = foxglove.Channel("/mpc/status", schema=STATUS_SCHEMA, context=c)
 
     def show_world(self, walls: FloatArray) -> None:
         """A new run in another world (the cockpit's reset or switch): new walls, and stamps
@@ -207,6 +283,7 @@ class LiveView:
         tfs += [
             self._transform(ns, BASE_FRAME, sonar_frame(i), u) for i, u in enumerate(self._units)
         ]
+        tfs.append(self._transform(ns, MAP_FRAME, ODOM_FRAME, np.zeros(3)))  # identity
         self.tf.log(fm.FrameTransforms(transforms=tfs), log_time=ns)
         if frame.sweep > 0:
             self.sonar.log(_cloud(ns, ODOM_FRAME, frame.sonar_points), log_time=ns)
@@ -219,11 +296,9 @@ class LiveView:
             )  # fmt: skip
             self.path.log(fm.SceneUpdate(entities=[entity]), log_time=ns)
         self.obstacles.log(fm.SceneUpdate(entities=[_model(ns, frame)]), log_time=ns)
-        f_m, f_c = frame.f_m, frame.f_c
-        self.f_m.log(fm.Vector3(x=float(f_m[0]), y=float(f_m[1]), z=float(f_m[2])), log_time=ns)
-        self.f_c.log(fm.Vector3(x=float(f_c[0]), y=float(f_c[1]), z=float(f_c[2])), log_time=ns)
-        c_d = frame.c_d
-        self.status.log({"t_s": t, "c_d": [float(v) for v in c_d]}, log_time=ns)
+        self.f_m.log(wrench_json(ns, ODOM_FRAME, frame.f_m), log_time=ns)
+        self.f_c.log(wrench_json(ns, ODOM_FRAME, frame.f_c), log_time=ns)
+        self.status.log(status_json(ns, frame), log_time=ns)
 
     def close(self) -> None:
         """Stop the server."""

@@ -178,6 +178,40 @@ class Messages:
             header=self.header(ns, frame), points=pts, channels=[]
         )
 
+    def point_cloud2(self, ns: int, frame: str, xy: FloatArray) -> Msg:
+        """sensor_msgs/PointCloud2 of (P, 2) points [m] in ``frame``, as RosAria's
+        ``sonar_pointcloud2``: float32 x, y, z fields (z = 0), one unorganised row, the
+        points in order and NaN kept (no echo) as in :meth:`point_cloud`, so point k is
+        transducer k; ``is_dense`` is false when a NaN is among them."""
+        xyz = np.zeros((np.asarray(xy).reshape(-1, 2).shape[0], 3), dtype="<f4")
+        xyz[:, :2] = np.asarray(xy, dtype=np.float32).reshape(-1, 2)
+        field = self.t["sensor_msgs/msg/PointField"]
+        fields = [
+            field(name=n, offset=4 * k, datatype=field.FLOAT32, count=1)
+            for k, n in enumerate("xyz")
+        ]
+        return self.t["sensor_msgs/msg/PointCloud2"](
+            header=self.header(ns, frame), height=1, width=xyz.shape[0], fields=fields,
+            is_bigendian=False, point_step=12, row_step=12 * xyz.shape[0],
+            data=xyz.reshape(-1).view(np.uint8), is_dense=bool(np.isfinite(xyz).all()),
+        )  # fmt: skip
+
+    def occupancy_grid(
+        self, ns: int, frame: str, origin_xy_m: tuple[float, float], resolution_m: float,
+        cells: np.ndarray,
+    ) -> Msg:  # fmt: skip
+        """nav_msgs/OccupancyGrid of ``cells`` (H, W) int8 (row j along y; 100 occupied,
+        0 free, -1 unknown) whose cell (0, 0) has its lower-left corner at ``origin_xy_m``
+        [m] in ``frame``; loaded at ``ns``."""
+        grid = np.ascontiguousarray(cells, dtype=np.int8)
+        info = self.t["nav_msgs/msg/MapMetaData"](
+            map_load_time=self.time(ns), resolution=float(resolution_m),
+            width=grid.shape[1], height=grid.shape[0], origin=self.pose(*origin_xy_m, 0.0),
+        )  # fmt: skip
+        return self.t["nav_msgs/msg/OccupancyGrid"](
+            header=self.header(ns, frame), info=info, data=grid.reshape(-1)
+        )
+
     def range(
         self, ns: int, frame: str, range_m: float, fov_rad: float, min_m: float, max_m: float
     ) -> Msg:

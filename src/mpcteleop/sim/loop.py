@@ -394,6 +394,7 @@ class Simulation:
             status=int(cmd.status) if cmd is not None else int(Status.OK),
             solve_ms=float(cmd.solve_ms) if cmd is not None else 0.0,
             monitor=float(a["monitor"][last]) if last >= 0 else 1.0,
+            active_constraints=int(cmd.active_constraints) if cmd is not None else 0,
         )
 
     def trace(self) -> Trace:

@@ -37,6 +37,7 @@ class Snapshot:
     status : its status (:class:`~mpcteleop.avoidance.base.Status`); solve_ms : wall time
     monitor : the share of the commanded forward speed the collision monitor let through at
         the last tick (below 1: limiting; :mod:`mpcteleop.avoidance.monitor`)
+    active_constraints : the obstacle constraints of the last assistance step after culling
     """
 
     tick: int
@@ -61,3 +62,4 @@ class Snapshot:
     status: int
     solve_ms: float
     monitor: float = 1.0
+    active_constraints: int = 0
