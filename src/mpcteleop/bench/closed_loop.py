@@ -37,7 +37,7 @@ from ..errors import ConfigError, FormatError, ScenarioError
 from ..outputs import json_text, require_signature, write_signature, write_text_atomic
 from ..params import FaultParams, SystemParams
 from ..report.metrics import run_metrics
-from ..sim.generator import SPLIT_OFFSETS, GeneratorParams
+from ..sim.generator import KINDS, SPLIT_OFFSETS, GeneratorParams
 from ..sim.loop import RunInfo, run
 from ..sim.trace import Trace
 from .cases import CARELESS_SHARE, Case, build_operator, draw_case
@@ -191,7 +191,7 @@ class SweepConfig:
     split: str = "heldout"
     seed: int = 0
     duration_s: float | None = None
-    kinds: tuple[str, ...] = ("corridor", "doorway", "lturn", "clutter")
+    kinds: tuple[str, ...] = KINDS
     maps: tuple[str, ...] = ()
     params: SystemParams = field(default_factory=SystemParams)
     generator: GeneratorParams = field(default_factory=GeneratorParams)

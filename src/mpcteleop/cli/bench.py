@@ -29,6 +29,8 @@ from .args import (
 __all__ = ["add_bench_closed_loop_parser", "default_maps", "run_bench_closed_loop"]
 
 DEFAULT_METHODS = "none,force-field,stop-zones,cbf"
+# The generator's KINDS and the maps (spelled out: the generator is imported only to run).
+DEFAULT_KINDS = "corridor,doorway,lturn,clutter,posts,furniture,mixed,map"
 
 
 def default_maps() -> list[str]:
@@ -128,8 +130,10 @@ def add_bench_closed_loop_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--kinds",
         type=_csv,
-        default=_csv("corridor,doorway,lturn,clutter,map"),
-        help="world kinds (map: MobileSim maps, dropped when there are none)",
+        default=_csv(DEFAULT_KINDS),
+        help="world kinds (map: MobileSim maps, dropped when there are none; default: "
+        + DEFAULT_KINDS
+        + ")",
     )
     p.add_argument(
         "--maps", nargs="*", help="MobileSim .map files or folders (default: the shared data)"

@@ -12,6 +12,13 @@ Kinds
 - ``doorway``: a room split by a wall with a door; the path crosses off the door's centre.
 - ``lturn``: an L-shaped hallway turning left or right; the path cuts the inner corner.
 - ``clutter``: a room with boxes beside a gently bending path.
+- ``posts``: a room filled wall to wall with round posts (12-gons), free gaps of 0.45-1.5 m
+  between neighbours, threaded by a bending path (the gaps an assistance may join into
+  phantom walls).
+- ``furniture``: a room with tables, chairs (their legs) and thin columns; the path passes
+  between the pieces, never under a table or a chair.
+- ``mixed``: a room split by a wall with a door, with boxes, posts and furniture; the path
+  crosses the door.
 - ``map``: a MobileSim ``.map`` (its walls); a random start and goal in free space and the
   shortest grid path between them (see :func:`map_world`).
 
@@ -21,6 +28,8 @@ path never touches a wall), and places the walls so; c below the footprint radiu
 makes the path graze or hit a wall without assistance, as the operators do not look at the
 walls. The achieved clearance is measured exactly and stored (``path_clearance_m``). Every
 synthetic world is then moved by a random rigid motion, so that nothing depends on the axes.
+The layouts of ``posts``, ``furniture`` and ``mixed`` are in :mod:`.generator_objects` and
+:mod:`.generator_posts`.
 """
 
 from __future__ import annotations
@@ -38,6 +47,8 @@ from scipy.sparse.csgraph import dijkstra
 
 from ..errors import ScenarioError
 from ..geometry import FloatArray, point_segment_distance
+from .generator_objects import furniture_layout, mixed_layout
+from .generator_posts import posts_layout
 from .world import World, load_world
 
 __all__ = [
@@ -50,7 +61,7 @@ __all__ = [
     "path_clearance",
 ]
 
-KINDS: tuple[str, ...] = ("corridor", "doorway", "lturn", "clutter")
+KINDS: tuple[str, ...] = ("corridor", "doorway", "lturn", "clutter", "posts", "furniture", "mixed")
 SPLIT_OFFSETS: dict[str, int] = {"train": 0, "heldout": 1_000_000}
 _MIN_OK_M = 0.03  # a path closer than this to a wall is rejected (it could cross it)
 _TRIES = 50
@@ -244,6 +255,9 @@ _LAYOUTS: dict[str, Callable[[np.random.Generator, float], Layout]] = {
     "doorway": _doorway,
     "lturn": _lturn,
     "clutter": _clutter,
+    "posts": posts_layout,
+    "furniture": furniture_layout,
+    "mixed": mixed_layout,
 }
 
 
