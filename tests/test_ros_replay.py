@@ -26,29 +26,13 @@ from mpcteleop.avoidance.registry import make_assist
 from mpcteleop.cli import main
 from mpcteleop.config import params_from_mapping, preset
 from mpcteleop.ros.bag_reader import CLUTCH_TOPIC
-from mpcteleop.ros.bag_writer import BagFormat, open_bag
 from mpcteleop.ros.replay import ReplayOptions, replay_bag
-from mpcteleop.ros.trace_export import export_trace, pose_stride, trace_params, write_trace
+from mpcteleop.ros.topics import stamp_origin_ns
+from mpcteleop.ros.trace_export import export_trace, pose_stride
 from mpcteleop.sim.trace import Trace
 from mpcteleop.teleop import felt_force_of_command
 
 WALL_X = 2.2  # the wall of the third-party bag [m]
-
-
-def _export_with_clutch(trace: Trace, bag: Path, fmt: BagFormat) -> None:
-    """The run as ``export`` writes it, plus the haptic device's clutch on /haptic/clutch
-    (std_msgs/Bool at the first tick and at each tick it changes), which the export does
-    not carry yet."""
-    ns = np.rint(trace["t"] * 1e9).astype(np.int64)
-    clutch = trace["clutch"]
-    changes = np.flatnonzero(np.concatenate([[True], clutch[1:] != clutch[:-1]]))
-    with open_bag(bag, fmt, option="OUT", force=False) as sink:
-        write_trace(sink, trace, trace_params(trace))
-        sink.add_topic(CLUTCH_TOPIC, "std_msgs/msg/Bool")
-        m = sink.messages
-        for n in changes.tolist():
-            msg = m.t["std_msgs/msg/Bool"](data=bool(clutch[n]))
-            sink.write(CLUTCH_TOPIC, int(ns[n]), m.serialize(msg, "std_msgs/msg/Bool"))
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +66,8 @@ def test_exported_run_replays_every_felt_force_of_the_closed_loop(
     trace = careless_wall
     params = params_from_mapping(trace.manifest["params"])
     bag = tmp_path / "run"
-    _export_with_clutch(trace, bag, "rosbag2-mcap")
+    # As `mpcteleop export` writes it: stamps from the epoch origin, the clutch on its topic.
+    export_trace(trace, bag, "rosbag2-mcap", stamp_origin="epoch")
     out = tmp_path / "replay"
     out.mkdir()
     name = str(trace.manifest["assist"])
@@ -99,7 +84,10 @@ def test_exported_run_replays_every_felt_force_of_the_closed_loop(
     # Every pose, on the loop's own tick: t_s is the time since the first message.
     assert len(felt) == len(ticks) and felt[-1, 0] > 9.9
     np.testing.assert_array_equal(np.rint(felt[:, 0] / trace.dt_s), ticks)
-    np.testing.assert_array_equal(felt[:, 1], np.rint(trace["t"][ticks] * 1e9))
+    # stamp_ns: the bag's own stamps, integers past float64's 2^53 under the epoch origin.
+    stamps = np.loadtxt(out / "felt.csv", delimiter=",", skiprows=1, usecols=1, dtype=np.int64)
+    origin = stamp_origin_ns("epoch", int(trace.manifest["seed"]))
+    np.testing.assert_array_equal(stamps - origin, np.rint(trace["t"][ticks] * 1e9))
     np.testing.assert_array_equal(felt[:, 8].astype(bool), trace["clutch"][ticks])
     f_c, held = trace["f_c"][ticks], trace["clutch"][ticks]
     assert np.abs(f_c).max() > 0.4 and held.sum() > 50
@@ -156,10 +144,10 @@ def test_exported_run_replays_to_the_closed_loop(
 
     felt = np.loadtxt(out / "felt.csv", delimiter=",", skiprows=1)
     ticks = np.rint(felt[:, 0] / trace.dt_s).astype(int)
-    # The export carries no clutch: while indexing the replay feels the held command (the
-    # loop nothing); see _export_with_clutch.
+    # The clutch crosses the bag: the replay holds it where the loop did.
     free = ~trace["clutch"][ticks]
-    assert not felt[:, 8].any() and free.sum() > 100
+    np.testing.assert_array_equal(felt[:, 8].astype(bool), trace["clutch"][ticks])
+    assert free.sum() > 100
     f_c = trace["f_c"][ticks]
     # The float32 echoes (FELT_TOL_N) meet two near-equal optima of a solve at 3.78 s in
     # this run: from there the two settle a solve apart (0.4 % of the rows, up to 1 % of

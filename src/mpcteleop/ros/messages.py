@@ -310,6 +310,10 @@ class Messages:
             header=self.header(ns, ""), status=[status]
         )
 
+    def flag(self, value: bool) -> Msg:
+        """std_msgs/Bool of ``value``."""
+        return self.t["std_msgs/msg/Bool"](data=bool(value))
+
     def string(self, text: str) -> Msg:
         """std_msgs/String of ``text``."""
         return self.t["std_msgs/msg/String"](data=text)

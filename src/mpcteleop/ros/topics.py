@@ -51,6 +51,7 @@ TOPICS: dict[str, str] = {
     "/haptic/operator_wrench": "geometry_msgs/msg/WrenchStamped",
     "/haptic/felt_wrench": "geometry_msgs/msg/WrenchStamped",
     "/haptic/handle_pose": "geometry_msgs/msg/PoseStamped",
+    "/haptic/clutch": "std_msgs/msg/Bool",
     "/mpc/predicted_path": "nav_msgs/msg/Path",
     "/mpc/obstacles": "visualization_msgs/msg/MarkerArray",
     "/mpc/status": "diagnostic_msgs/msg/DiagnosticArray",

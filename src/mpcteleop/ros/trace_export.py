@@ -182,8 +182,14 @@ def _ticks(trace: Trace, m: Messages, stride: int, origin: int) -> Iterator[Item
 
 
 def _hand(trace: Trace, m: Messages, origin: int) -> Iterator[Item]:
-    for s, f in zip(_ns(trace["t"], origin).tolist(), trace["f_m"].tolist(), strict=True):
+    ns, clutch = _ns(trace["t"], origin), trace["clutch"]
+    # The clutch at the first tick and where it changes: a replay feels nothing while it is
+    # held, as the loop does (the held command is not zero).
+    changes = set(np.flatnonzero(np.r_[True, clutch[1:] != clutch[:-1]]).tolist())
+    for n, (s, f) in enumerate(zip(ns.tolist(), trace["f_m"].tolist(), strict=True)):
         yield s, "/haptic/operator_wrench", m.wrench(s, ODOM_FRAME, f)
+        if n in changes:
+            yield s, "/haptic/clutch", m.flag(bool(clutch[n]))
 
 
 def _sonar(trace: Trace, m: Messages, params: SystemParams, origin: int) -> Iterator[Item]:
