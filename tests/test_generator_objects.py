@@ -226,8 +226,10 @@ def test_path_never_passes_under_a_table_or_a_chair(kind: str) -> None:
 
 @pytest.mark.parametrize("split", sorted(SPLIT_OFFSETS))
 @pytest.mark.parametrize("kind", NEW)
-def test_generates_for_200_seeds(kind: str, split: str) -> None:
-    for seed in range(SPLIT_OFFSETS[split], SPLIT_OFFSETS[split] + 200):
+def test_generates_for_40_seeds_of_each_split(kind: str, split: str) -> None:
+    """Every seed gives a world (none runs out of tries), its route clear of every wall.
+    40 seeds a split keep this quick (a posts world takes about 65 ms to draw)."""
+    for seed in range(SPLIT_OFFSETS[split], SPLIT_OFFSETS[split] + 40):
         g = generate_world(kind, seed)
         assert g.path_clearance_m > 0.03
 
