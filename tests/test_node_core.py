@@ -13,7 +13,7 @@ from mpcteleop.avoidance.base import AssistCommand, NoAssistance, Observation, S
 from mpcteleop.errors import ConfigError
 from mpcteleop.node.command import steady_command
 from mpcteleop.node.core import NodeCore
-from mpcteleop.node.inputs import CloudIn, OdomIn, ScanIn, TwistIn, WrenchIn
+from mpcteleop.node.inputs import CloudIn, OdomIn, ScanIn, TransformIn, TwistIn, WrenchIn
 from mpcteleop.node.params import NodeParams, load_node_params
 from mpcteleop.params import SystemParams
 from mpcteleop.teleop import operator_force_for_command, projection_blocks, robot_jacobian
@@ -231,14 +231,15 @@ def test_bad_messages_are_rejected_counted_and_warned_about_sparingly() -> None:
 
 
 def test_readings_are_placed_through_their_frames() -> None:
-    """A scan in a frame placed by hand (and one by TF) lands where the geometry says."""
-    frame = ("base_link", "laser", 0.1, 0.0, math.pi / 2)
-    core = _core(FakeAssist(), static_frames=(frame,))
+    """A scan in a frame chained to the robot by hand (static) and by TF lands where the
+    geometry says; a frame that reaches no robot frame is rejected."""
+    core = _core(FakeAssist(), static_frames=(("base_link", "mount", 0.1, 0.0, math.pi / 2),))
+    assert core.take(TransformIn(0.0, "mount", "laser", (0.2, 0.0, 0.0)))
     core.take(_odom(0.0, (1.0, 2.0, math.pi / 2)))
     scan = ScanIn(0.0, "scan", "laser", 0.0, math.pi / 2, 0.05, 10.0, np.array([1.0, np.inf]))
     assert core.take(scan)
-    # the beam at 0 rad of a laser facing the robot's left, the robot facing +y: world -x
-    np.testing.assert_allclose(core.sensing.points["scan"], [[0.0, 2.1]], atol=1e-12)
+    # laser (1, 0) -> mount (1.2, 0) -> base (0.1, 1.2) -> the robot facing +y at (1, 2)
+    np.testing.assert_allclose(core.sensing.points["scan"], [[-0.2, 2.1]], atol=1e-12)
     assert not core.take(replace(scan, frame="nowhere"))
     assert core.counters()["rejected"] == {"laser scan": 1}
 
