@@ -18,6 +18,7 @@ from .bench import add_bench_closed_loop_parser
 from .compile import add_compile_parser
 from .drive import add_drive_parser
 from .lines import add_lines_parser, run_lines
+from .node import add_node_parser, add_robot_sim_parser
 from .reproduce import add_reproduce_parser
 from .ros import add_export_parser, add_replay_parser
 from .scenarios import add_scenarios_parser
@@ -44,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_lines_parser(sub).set_defaults(func=run_lines)
     add_compile_parser(sub)
     add_drive_parser(sub)
+    add_node_parser(sub)
+    add_robot_sim_parser(sub)
     bench = sub.add_parser("bench", help="benchmarks: the MPC solvers, closed-loop sweeps")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True)
     add_bench_closed_loop_parser(bench_sub)
