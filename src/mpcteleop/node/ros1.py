@@ -107,11 +107,13 @@ class Ros1Outlet:
         self.diag = pub(OUTPUTS["diagnostics"], d.DiagnosticArray, queue_size=2)
 
     def command(self, v_m_s: float, omega_rad_s: float) -> None:
+        """``cmd_vel``: (v [m/s], omega [rad/s])."""
         t = self.r.geometry.Twist()
         t.linear.x, t.angular.z = v_m_s, omega_rad_s
         self.cmd.publish(t)
 
     def felt(self, stamp_ns: int, out: NodeOutput) -> None:
+        """``/haptic/felt_wrench``: f_c (3.24) [N, N, N m] in the odometry frame."""
         w = self.r.geometry.WrenchStamped()
         w.header = _header(self.r, stamp_ns, self.frame)
         w.wrench.force.x, w.wrench.force.y = float(out.felt[0]), float(out.felt[1])
@@ -119,6 +121,7 @@ class Ros1Outlet:
         self.wrench.publish(w)
 
     def solve(self, stamp_ns: int, report: SolveReport) -> None:
+        """The plan, the obstacle model and the status of one assistance step."""
         r = self.r
         path = r.nav.Path()
         path.header = _header(r, stamp_ns, self.frame)
@@ -170,6 +173,7 @@ class Ros1Outlet:
         return arr
 
     def diagnostics(self, stamp_ns: int, out: NodeOutput, counters: dict[str, Any]) -> None:
+        """``/diagnostics``: the counters as JSON values; WARN while a guard holds."""
         level = 0 if out.hold == "none" else 1
         values = {k: json.dumps(v, sort_keys=True) for k, v in counters.items()}
         values["hold"] = out.hold
