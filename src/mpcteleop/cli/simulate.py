@@ -67,6 +67,7 @@ def _fmt(value: Any, digits: int) -> str:
 
 def run_simulate(args: argparse.Namespace) -> int:
     """Run ``simulate``; the exit code."""
+    from ..cockpit.pacing import PaceMeter
     from ..report.run_folder import write_run
     from ..sim.session import RunSpec, check_duration, simulate
 
@@ -89,6 +90,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     if args.bag is not None:  # written after the run: checked before it
         check_output_dir(args.bag, option="--bag", force=args.force, kind="bag")
     live = _live_view(args, spec, params)
+    paced = PaceMeter(live.observe) if live is not None else None  # the live view paces
     with output_dir(args.out, option="--out", force=args.force, kind="run") as tmp:
         bar, update = _progress_bar("simulate", not args.quiet)
         try:
@@ -96,13 +98,15 @@ def run_simulate(args: argparse.Namespace) -> int:
                 spec,
                 params,
                 progress=update,  # type: ignore[arg-type]
-                observer=live.observe if live is not None else None,
+                observer=paced,
             )
         finally:
             if live is not None:
                 live.close()
         if bar is not None:
             bar.close()
+        if paced is not None:  # realtime_factor: the pace achieved, not the compute speed
+            trace.manifest.update(paced.timing(trace.manifest))
         metrics = write_run(trace, tmp)
     if args.bag is not None:
         from ..ros.trace_export import export_trace

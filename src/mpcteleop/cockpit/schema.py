@@ -5,7 +5,8 @@ Every message is one JSON object of at most :data:`MAX_MESSAGE_BYTES`, with a ``
 - ``{"type": "input", "seq": int, "cursor": [x, y, theta], "clutch": bool, "hidden": bool}``:
   the cursor about the workspace centre [m, m, rad], each axis within the handle's
   half-range; ``seq`` counts the driver's messages (the frames echo it as ``ack``);
-- ``{"type": "control", "action": "reset" | "pause" | "resume" | "record" | "stop"}``;
+- ``{"type": "control", "action": "reset" | "pause" | "resume" | "record" | "stop" | "take"}``
+  (``take``: a viewer takes control while no page drives);
 - ``{"type": "config", "world": NAME, "assist": NAME}``: either or both, from the lists the
   server's ``hello`` offered.
 
@@ -36,7 +37,7 @@ __all__ = [
 ]
 
 MAX_MESSAGE_BYTES = 1024  # an input message is about 100 bytes
-CONTROL_ACTIONS = ("reset", "pause", "resume", "record", "stop")
+CONTROL_ACTIONS = ("reset", "pause", "resume", "record", "stop", "take")
 _MAX_SEQ = 2**53  # integers JavaScript counts exactly
 
 

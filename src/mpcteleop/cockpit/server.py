@@ -7,7 +7,10 @@
   a WebSocket needs an Origin of this server.
 - The first page connected drives; the others are read-only viewers (their inputs and
   controls are refused with an error). When the driver leaves, the hand lets go at once (the
-  robot is held) and the next page to connect drives.
+  robot is held) and the seat is free: every page is told (``{"type": "role"}``), a viewer
+  takes control with ``{"type": "control", "action": "take"}`` (its "Take control" button),
+  and a page that connects while no page drives drives. Control is taken, never handed: a
+  page that only watches (a second screen, a supervisor) does not start driving unasked.
 - Every message is validated (:mod:`.schema`) and rate limited; a bad one gets an
   ``{"type": "error"}`` reply and changes nothing.
 """
@@ -16,6 +19,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import itertools
 import json
 from collections.abc import Awaitable, Callable, MutableMapping
 from importlib import resources
@@ -24,7 +28,6 @@ from typing import Any
 
 from starlette.applications import Starlette
 from starlette.middleware import Middleware
-from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
 from starlette.responses import FileResponse, PlainTextResponse, Response
 from starlette.routing import Mount, Route, WebSocketRoute
@@ -33,6 +36,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from ..avoidance.registry import ASSISTS
 from ..errors import ProtocolError
+from .hosts import host_names, host_of, origins
 from .schema import ConfigMessage, ControlMessage, InputMessage, RateLimiter, parse_message
 from .session import DriveSession
 
@@ -53,12 +57,49 @@ def static_dir() -> Path:
 
 
 class Hub:
-    """The connected pages, their outgoing queues, and who drives."""
+    """The connected pages (numbered in the order they came), their queues, and who drives."""
 
     def __init__(self) -> None:
         self.loop: asyncio.AbstractEventLoop | None = None
         self.queues: dict[int, asyncio.Queue[str]] = {}
         self.driver: int | None = None
+        self._numbers = itertools.count(1)
+
+    def join(self) -> tuple[int, asyncio.Queue[str]]:
+        """A new page: its number and queue; it drives if no page does."""
+        me = next(self._numbers)
+        self.queues[me] = asyncio.Queue()
+        if self.driver is None:
+            self.driver = me
+        return me, self.queues[me]
+
+    def role(self, me: int) -> str:
+        """'driver' or 'viewer'."""
+        return "driver" if self.driver == me else "viewer"
+
+    def take(self, me: int) -> bool:
+        """Page ``me`` takes control if no page drives (True), or already drives."""
+        if self.driver is None:
+            self.driver = me
+        return self.driver == me
+
+    def leave(self, me: int) -> bool:
+        """Page ``me`` went away; whether it was the driver (the seat is then free)."""
+        self.queues.pop(me, None)
+        if self.driver != me:
+            return False
+        self.driver = None
+        return True
+
+    def tell_roles(self) -> None:
+        """Send every page its role and whether a page drives (a viewer may take control
+        only when none does)."""
+        for me, q in self.queues.items():
+            q.put_nowait(
+                json.dumps(
+                    {"type": "role", "role": self.role(me), "driven": self.driver is not None}
+                )
+            )
 
     def broadcast_threadsafe(self, text: str) -> None:
         """Called by the simulation thread: queue ``text`` for every page."""
@@ -74,30 +115,35 @@ class Hub:
             q.put_nowait(text)
 
 
-class _OriginCheck:
-    """Refuses a request whose Origin is not this server (WebSockets must send one)."""
+class _Gate:
+    """Refuses a request whose Host is not this server's (400) or whose Origin is not a page
+    of this server (403; a WebSocket must send one): :mod:`.hosts`."""
 
-    def __init__(self, app: ASGIApp, allowed: set[str]) -> None:
-        self.app, self.allowed = app, allowed
+    def __init__(self, app: ASGIApp, names: set[str], allowed: set[str]) -> None:
+        self.app, self.names, self.allowed = app, names, allowed
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] in ("http", "websocket"):
             headers = dict(scope.get("headers", []))
+            host = host_of(headers.get(b"host", b"").decode("latin-1"))
             origin = headers.get(b"origin", b"").decode("latin-1")
-            refused = origin not in self.allowed and (origin or scope["type"] == "websocket")
-            if refused:
+            refused = None
+            if host not in self.names:
+                refused = PlainTextResponse("Invalid host header", status_code=400)
+            elif origin not in self.allowed and (origin or scope["type"] == "websocket"):
+                refused = PlainTextResponse("Origin not allowed", status_code=403)
+            if refused is not None:
                 if scope["type"] == "websocket":
                     await send({"type": "websocket.close", "code": 1008})
-                    return
-                await PlainTextResponse("Origin not allowed", status_code=403)(scope, receive, send)
+                else:
+                    await refused(scope, receive, send)
                 return
         await self.app(scope, receive, send)
 
 
 def build_app(session: DriveSession, hub: Hub, host: str, port: int) -> Starlette:
     """The Starlette app serving ``session`` on ``host:port``."""
-    names = {host, "127.0.0.1", "localhost"} if host in ("127.0.0.1", "localhost") else {host}
-    origins = {f"http://{n}:{port}" for n in names}
+    names = host_names(host)
     workspace = session.setup.params.master.workspace
 
     async def index(request: Request) -> Response:
@@ -105,14 +151,10 @@ def build_app(session: DriveSession, hub: Hub, host: str, port: int) -> Starlett
 
     async def ws(socket: WebSocket) -> None:
         await socket.accept()
-        me = id(socket)
-        out: asyncio.Queue[str] = asyncio.Queue()
-        if hub.driver is None:
-            hub.driver = me
-        role = "driver" if hub.driver == me else "viewer"
-        out.put_nowait(json.dumps(session.hello(role)))
+        me, out = hub.join()
+        out.put_nowait(json.dumps(session.hello(hub.role(me))))
         out.put_nowait(session.world_text)
-        hub.queues[me] = out
+        hub.tell_roles()
         sender = asyncio.create_task(_pump(socket, out))
         limiter = RateLimiter()
         try:
@@ -123,17 +165,16 @@ def build_app(session: DriveSession, hub: Hub, host: str, port: int) -> Starlett
                 data: str | bytes | None = raw.get("text")
                 if data is None:
                     data = raw.get("bytes") or b""
-                reply = _handle(data, me == hub.driver, limiter, session, workspace)
+                reply = _handle(data, me, hub, limiter, session, workspace)
                 if reply is not None:
                     out.put_nowait(json.dumps({"type": "error", "error": reply}))
         except WebSocketDisconnect:
             pass
         finally:
-            hub.queues.pop(me, None)
             sender.cancel()
-            if hub.driver == me:
-                hub.driver = None
-                session.operator.release()
+            if hub.leave(me):
+                session.operator.release()  # the hand lets go at once: the robot is held
+            hub.tell_roles()
 
     async def no_icon(request: Request) -> Response:
         return Response(status_code=204)
@@ -146,10 +187,7 @@ def build_app(session: DriveSession, hub: Hub, host: str, port: int) -> Starlett
     ]
     app = Starlette(
         routes=routes,
-        middleware=[
-            Middleware(TrustedHostMiddleware, allowed_hosts=sorted(names)),
-            Middleware(_OriginCheck, allowed=origins),
-        ],
+        middleware=[Middleware(_Gate, names=names, allowed=origins(names, port))],
     )
 
     @contextlib.asynccontextmanager
@@ -163,7 +201,8 @@ def build_app(session: DriveSession, hub: Hub, host: str, port: int) -> Starlett
 
 def _handle(
     data: str | bytes,
-    driving: bool,
+    me: int,
+    hub: Hub,
     limiter: RateLimiter,
     session: DriveSession,
     workspace: tuple[float, float, float],
@@ -175,7 +214,12 @@ def _handle(
         msg = parse_message(data, workspace, session.setup.worlds, ASSISTS)
     except ProtocolError as exc:
         return str(exc)
-    if not driving:
+    if isinstance(msg, ControlMessage) and msg.action == "take":
+        if not hub.take(me):
+            return "read-only: another page drives"
+        hub.tell_roles()
+        return None
+    if hub.driver != me:
         return "read-only: another page drives"
     if isinstance(msg, InputMessage):
         session.operator.set_input(msg.cursor, msg.clutch, msg.hidden, msg.seq)

@@ -29,17 +29,16 @@ from typing import Any, Protocol
 from ..avoidance.registry import ASSISTS, make_assist
 from ..errors import MpcteleopError
 from ..geometry import FloatArray
-from ..outputs import json_text, output_dir
+from ..outputs import json_text
 from ..params import SystemParams
-from ..report.run_folder import write_run
 from ..sim.loop import RunInfo, Simulation
-from ..sim.operators import write_hand_csv
 from ..sim.session import RunSpec, resolve_world, world_manifest
 from ..sim.snapshot import Snapshot
 from ..sim.world import World
 from .coupling import CouplingGains, CouplingOperator
 from .frames import frame, world_message
-from .pacing import Pacer
+from .pacing import Pacer, paced_timing
+from .recording import RecordingWriter
 from .schema import ConfigMessage, ControlMessage
 
 __all__ = ["FRAME_TICKS", "MAX_RECORDING_S", "DriveSession", "DriveSetup", "WorldChoice"]
@@ -122,6 +121,7 @@ class DriveSession:
         self._last_sweep = self._last_solve = -1
         self._behind_told = 0.0
         self._late_p99_ms = float("nan")  # refreshed once a second (a percentile is not free)
+        self._writer = RecordingWriter()
 
     # ------------------------------------------------------------------ from other threads
 
@@ -132,10 +132,12 @@ class DriveSession:
         self._thread.start()
 
     def stop(self) -> None:
-        """End the simulation thread (waits up to 5 s); a recording in progress is not written."""
+        """End the simulation thread (waits up to 5 s) and finish writing the recordings
+        stopped before; a recording in progress is not written."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
+        self._writer.close()
 
     def submit(self, message: ControlMessage | ConfigMessage) -> None:
         """A control or a switch, carried out by the loop between two ticks."""
@@ -265,31 +267,37 @@ class DriveSession:
             )
 
     def _finish_recording(self) -> None:
-        """Hand the recorded trace to a writer thread; the loop drives on."""
-        sim = self._sim
+        """Hand the recorded trace to the writer process; the loop drives on.
+
+        Assembling the trace is the one part done here (the simulation is this thread's):
+        the pacer is paused meanwhile, so it is not owed as lateness.
+        """
+        sim, pacer = self._sim, self._pacer
         assert sim is not None
+        running_s = pacer.running_s()
+        paused = pacer.paused
+        pacer.pause()
         trace = sim.trace()
         trace.manifest.update(world_manifest(sim.world))
+        trace.manifest.update(paced_timing(trace.manifest, sim.t_s, running_s))
         sim.keep_last(round(_KEEP_S / self.setup.params.sim.tick_s))
+        if not paused:
+            pacer.resume()
         self._recording = False
         choice = self.setup.worlds[self.world_name]
-        threading.Thread(
-            target=self._write, args=(trace, choice, self.assist_name), daemon=True
-        ).start()
+        target = self._writer.next_target(self.setup.out_dir)
+        replay = self._replay_command(target, choice, self.assist_name, trace)
 
-    def _write(self, trace: Any, choice: WorldChoice, assist: str) -> None:
-        try:
-            target = _next_run_dir(self.setup.out_dir)
-            with output_dir(target, option="--out", force=False, kind="recording") as tmp:
-                write_run(trace, tmp)
-                csv = tmp / "hand_force.csv"
-                write_hand_csv(csv, trace["t"], trace["f_m"], trace["clutch"])
-                replay = self._replay_command(target, choice, assist, trace)
-                (tmp / "replay.txt").write_text(replay + "\n", encoding="utf-8")
+        def done(error: str | None) -> None:
+            if error is not None:
+                self._send(
+                    json.dumps({"type": "error", "error": f"recording not written: {error}"})
+                )
+                return
             print(f"mpcteleop drive: recorded {target}\n  replay: {replay}", flush=True)
             self._send(json_text({"type": "recorded", "path": str(target), "replay": replay}, None))
-        except (MpcteleopError, OSError) as exc:
-            self._send(json.dumps({"type": "error", "error": f"recording not written: {exc}"}))
+
+        self._writer.submit(trace, target, replay, done)
 
     def _replay_command(self, target: Path, choice: WorldChoice, assist: str, trace: Any) -> str:
         n = trace["t"].shape[0]
@@ -300,11 +308,3 @@ class DriveSession:
             "--seed", str(self.setup.seed), "--out", str(target.parent / (target.name + "-replay")),
         ]  # fmt: skip
         return shlex.join(args)
-
-
-def _next_run_dir(out: Path) -> Path:
-    """``out/run-001``, ``run-002`` ...: the first that does not exist."""
-    i = 1
-    while (out / f"run-{i:03d}").exists():
-        i += 1
-    return out / f"run-{i:03d}"
