@@ -337,6 +337,7 @@ def test_a_bad_message_gets_an_error_and_changes_nothing(client: tuple[Any, Any]
     with tc.websocket_connect("/ws", headers=ORIGIN) as ws:
         assert json.loads(ws.receive_text())["role"] == "driver"
         ws.receive_text()  # the world
+        assert json.loads(ws.receive_text())["type"] == "role"
         ws.send_text(json.dumps(_input(cursor=[1e9, 0, 0])))
         assert "outside the workspace" in json.loads(ws.receive_text())["error"]
         assert session.operator.cursor is None
@@ -346,7 +347,8 @@ def test_a_bad_message_gets_an_error_and_changes_nothing(client: tuple[Any, Any]
         assert session.operator.cursor == (0.05, -0.02, 0.3)
         with tc.websocket_connect("/ws", headers=ORIGIN) as viewer:
             assert json.loads(viewer.receive_text())["role"] == "viewer"
-            viewer.receive_text()
+            viewer.receive_text()  # the world
+            assert json.loads(viewer.receive_text())["type"] == "role"
             viewer.send_text(json.dumps(_input(cursor=[0.0, 0.0, 0.0])))
             assert "read-only" in json.loads(viewer.receive_text())["error"]
         assert session.operator.cursor == (0.05, -0.02, 0.3)
