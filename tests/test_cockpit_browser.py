@@ -242,3 +242,42 @@ def test_a_recorded_drive_replays_to_the_same_trajectory(
     assert drove["clutch"].any()  # the Space press is in the recording
     for name in ("x_s", "f_m", "f_c", "clutch", "collision"):
         np.testing.assert_array_equal(replayed[name], drove[name], err_msg=name)
+
+
+def _force_after_release(page: Any, key: str, after_s: float) -> list[float]:
+    """Hold ``key`` (or the mouse on the pad, for "mouse") 1 s, let go; |f_m| [N] of the
+    frames between ``after_s`` and ``after_s`` + 0.1 s of simulated time after the release
+    (from the page's strip)."""
+    if key == "mouse":
+        _drag(page, 0.0, 0.95)
+    else:
+        page.keyboard.down(key)
+    time.sleep(1.0)
+    pushed = page.evaluate("Math.hypot(cockpit.frame.f_m[0], cockpit.frame.f_m[1])")
+    assert pushed > 4.0  # the push is on: 5 N at the rating
+    if key == "mouse":
+        page.mouse.up()
+    else:
+        page.keyboard.up(key)
+    t_up = page.evaluate("cockpit.frame.t")  # the page's latest frame: at most the release
+    page.wait_for_function(f"cockpit.frame.t > {t_up + after_s + 0.1}", timeout=5000)
+    lo, hi = t_up + after_s, t_up + after_s + 0.1
+    strip = page.evaluate(f"cockpit.strip.filter((s) => s[0] >= {lo} && s[0] <= {hi})")
+    assert strip
+    return [s[1] for s in strip]
+
+
+def test_letting_go_springs_the_handle_back_unless_latched(page: Any) -> None:
+    """Latch off (the default): released, the cursor returns to the handle's rest and the
+    hand force is near zero within 0.5 s. Latch on (checkbox, or L; remembered): it stays."""
+    _fresh(page, "none")
+    assert page.evaluate("cockpit.latch") is False
+    assert max(_force_after_release(page, "w", 0.5)) < 0.5
+    assert max(_force_after_release(page, "mouse", 0.5)) < 0.5
+    page.check("#latch")
+    assert min(_force_after_release(page, "w", 0.5)) > 3.0  # latched: the push stays on
+    page.reload()
+    page.wait_for_function("window.cockpit && cockpit.role === 'driver' && cockpit.frame")
+    assert page.evaluate("cockpit.latch") is True and page.is_checked("#latch")
+    page.keyboard.press("l")  # the key toggles it back
+    assert page.evaluate("cockpit.latch") is False and not page.is_checked("#latch")

@@ -6,7 +6,11 @@
 "use strict";
 const INPUT_PERIOD_MS = 20; // 50 Hz: the server holds the robot after 0.25 s of silence
 const STEP_MS = 5;
-const SPRING_RAD_S = 40; // critically damped: (1 + w t) e^{-w t} < 2 % after 0.15 s
+// Let go (latch off), an axis's cursor springs back onto the handle, critically damped, and
+// then follows it: the coupling's force, the hand's, is then zero, and under the mixed
+// controller (velocity follows the hand force) the robot stops. A spring to the workspace
+// centre instead would pull the handle against the controller: 2 N still after 0.5 s.
+const SPRING_RAD_S = 40; // (1 + w t) e^{-w t} < 2 % after 0.15 s
 const WHEEL_HOLD_MS = 300; // the wheel holds the rotation this long after its last turn
 
 const ws = new WebSocket(`ws://${self.location.host}/ws`);
@@ -14,7 +18,7 @@ const epoch = () => performance.timeOrigin + performance.now(); // comparable ac
 const h = {
   role: null, workspace: [0.1, 0.1, 1.0], cursor: [0, 0, 0], spring: [0, 0, 0],
   keys: new Set(), clutchKey: false, padClutch: false, stick: [0, 0, 0], pad: null,
-  rotHeld: false, wheelAt: -1e9, latch: false, hidden: false, seq: 0, sent: 0,
+  rotHeld: false, wheelAt: -1e9, latch: false, hidden: false, seq: 0, sent: 0, handle: [0, 0, 0],
   sentAt: new Map(), acked: 0,
 };
 let nextSend = performance.now(), last = performance.now(), posted = "";
@@ -29,6 +33,7 @@ ws.onmessage = (ev) => {
       if (t !== undefined) { covered.push(t); h.sentAt.delete(q); }
     }
     if (m.ack > h.acked) h.acked = m.ack;
+    h.handle = m.x_h; // where the handle rests when the hand lets go of it
     m._covered = covered; m._received = epoch();
   } else if (m.type === "world") {
     h.workspace = m.workspace;
@@ -71,9 +76,9 @@ function step(dt) {
   for (let i = 0; i < 3; i++) {
     c[i] += rate[i] * w[i] * dt; // keys and sticks: the half-range in a second
     if (held[i] || h.latch) { h.spring[i] = 0; continue; }
-    if (c[i] === 0 && h.spring[i] === 0) continue;
-    [c[i], h.spring[i]] = springStep(c[i], h.spring[i], dt);
-    if (Math.abs(c[i]) < 1e-6 && Math.abs(h.spring[i]) < 1e-5) { c[i] = 0; h.spring[i] = 0; }
+    let x;
+    [x, h.spring[i]] = springStep(c[i] - h.handle[i], h.spring[i], dt);
+    c[i] = h.handle[i] + x; // then it follows the handle: the hand lets go
   }
   h.cursor = clamp(c);
 }
