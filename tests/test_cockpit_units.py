@@ -207,8 +207,10 @@ def test_stale_hidden_or_released_input_lets_go_and_holds_the_clutch() -> None:
     held = op.step(_view())
     assert held.clutch and not held.force.any() and not op.stale  # Space: indexing
     op.set_input((0.01, 0.0, 0.0), clutch=False, hidden=False, seq=10)
+    op.step(_view())
     op.release()
     assert op.step(_view()).clutch  # the driver left
+    assert op.applied_seq == -1  # its inputs are acknowledged no more: the next counts from 1
 
 
 # ---------------------------------------------------------------- pacing

@@ -138,7 +138,8 @@ class CouplingOperator:
             self._input = record
 
     def release(self) -> None:
-        """No driver any more: the hand lets go at once."""
+        """No driver any more: the hand lets go at once, and the frames' ``ack`` starts
+        again at the next step (the next driver numbers its inputs from 1)."""
         with self._lock:
             self._input = None
 
@@ -160,6 +161,8 @@ class CouplingOperator:
         now = self._clock()
         if inp is None or inp.hidden or now - inp.received_s > self.stale_after_s:
             self.stale = True
+            if inp is None:  # no driver: no input of a page that left is acknowledged
+                self.applied_seq = -1
             return OperatorAction(force=np.zeros(3), clutch=True)
         self.stale = False
         self.applied_seq = inp.seq
