@@ -7,7 +7,8 @@ send to the first frame with ``ack >= seq``. Meanwhile the 1 kHz loop must keep 
 the frames carry the real-time factor and the p99 lateness of its ticks.
 
 Then the longest gap between two frames around a reset and around "Stop & save" of a
-recording (``--record`` s long): the save must not stall the loop or the frames.
+recording (``--record`` s long), with a page watching in Chromium beside (unless
+``--no-page``): the save must not stall the loop or the frames.
 
 Then, with Chromium at /usr/bin/chromium and Playwright installed, the page itself drives
 (W and S held in turn): its input rate, its animation frames, and the same latency measured
@@ -93,9 +94,10 @@ async def _measure(url: str, seconds: float) -> tuple[list[float], list[dict[str
     return latencies, frames
 
 
-async def _gaps(url: str, record_s: float) -> dict[str, float]:
+async def _gaps(url: str, record_s: float, watch: bool) -> dict[str, float]:
     """The longest gap between frames [ms] from 1 s before to 3 s after a reset, and after
-    stopping a recording of ``record_s`` seconds (the save), as the driver sees them."""
+    stopping a recording of ``record_s`` seconds (the save), as the driver sees them; with
+    ``watch``, a page in Chromium watches meanwhile."""
     import websockets
 
     host = url.removeprefix("http://").rstrip("/")
@@ -121,6 +123,7 @@ async def _gaps(url: str, record_s: float) -> dict[str, float]:
             return time.perf_counter()
 
         reader = asyncio.create_task(receive())
+        watcher = await asyncio.to_thread(_Watcher, url) if watch else None
         await asyncio.sleep(1.5)
         for label, before, action in (("reset", None, "reset"), ("stop & save", "record", "stop")):
             if before is not None:
@@ -131,17 +134,55 @@ async def _gaps(url: str, record_s: float) -> dict[str, float]:
             window = [s for s in stamps if t - 1.0 <= s <= t + 3.0]
             out[label] = max(np.diff(window)) * 1e3 if len(window) > 1 else math.inf
         reader.cancel()
+        if watcher is not None:
+            await asyncio.to_thread(watcher.close)
     return out
+
+
+def _browser_ok() -> bool:
+    """Playwright installed and Chromium at /usr/bin/chromium."""
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return False
+    return Path("/usr/bin/chromium").exists()
+
+
+class _Watcher:
+    """A page in headless Chromium watching the drive (a viewer) from its own thread, as the
+    page a person clicks "Stop & save" in would be: the gaps are measured beside it."""
+
+    def __init__(self, url: str) -> None:
+        import threading
+
+        self._ready, self._done = threading.Event(), threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(url,), daemon=True)
+        self._thread.start()
+        self._ready.wait(timeout=60)
+
+    def _run(self, url: str) -> None:
+        from playwright.sync_api import sync_playwright
+
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path="/usr/bin/chromium")
+            page = browser.new_page(viewport={"width": 1280, "height": 760})
+            page.goto(url)
+            page.wait_for_function("window.cockpit && cockpit.frame")
+            self._ready.set()
+            self._done.wait()
+            browser.close()
+
+    def close(self) -> None:
+        self._done.set()
+        self._thread.join(timeout=30)
 
 
 def _page(url: str, seconds: float) -> dict[str, float] | None:
     """The page driving for ``seconds``: inputs/s, animation frames/s, in-page latencies."""
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
+    if not _browser_ok():
         return None
-    if not Path("/usr/bin/chromium").exists():
-        return None
+    from playwright.sync_api import sync_playwright
+
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path="/usr/bin/chromium")
         page = browser.new_page(viewport={"width": 1280, "height": 760})
@@ -183,7 +224,8 @@ def main() -> None:
     ap.add_argument("--assist", default="mpc-lines")
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--record", type=float, default=10.0, help="recording before the save [s]")
-    ap.add_argument("--no-page", action="store_true", help="skip the page in Chromium")
+    ap.add_argument("--no-page", action="store_true", help="no page in Chromium")
+    ap.add_argument("--watch-only", action="store_true", help="a page watches; none drives")
     args = ap.parse_args()
     out = Path("out") / "bench-drive"
     load0 = os.getloadavg()[0]
@@ -191,8 +233,8 @@ def main() -> None:
     try:
         time.sleep(1.0)
         latencies, frames = asyncio.run(_measure(url, args.seconds))
-        gaps = asyncio.run(_gaps(url, args.record))
-        page = None if args.no_page else _page(url, args.seconds)
+        gaps = asyncio.run(_gaps(url, args.record, watch=not args.no_page and _browser_ok()))
+        page = None if args.no_page or args.watch_only else _page(url, args.seconds)
     finally:
         proc.terminate()
         proc.wait(timeout=10)

@@ -17,7 +17,7 @@ spring saturates at the rating when the cursor is half a workspace from the hand
 handle's own velocity (2 N s/m ...). With the teleoperation admittance a (0.1 m/s per N)
 the handle then follows the cursor in free space as a first-order lag of time constant
 ``(1 + a B) / (a K)`` = 0.1 s: fast enough to feel direct, slow enough that the 1 kHz
-loop, not the page's 60 Hz cursor, sets the dynamics.
+loop, not the page's 50 Hz cursor, sets the dynamics.
 
 Stale input (no message for ``stale_after_s`` = 0.25 s, the tab hidden, or no driver) zeroes
 the force and holds the clutch, so the robot is brought to a stop and held; the clutch's

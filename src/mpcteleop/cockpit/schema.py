@@ -180,8 +180,8 @@ def _short(value: object) -> str:
 class RateLimiter:
     """A token bucket: ``rate_hz`` messages a second on average, bursts of ``burst``.
 
-    The page sends an input per animation frame (60 Hz) and on every change; 200 Hz with a
-    burst of 100 leaves room for that and refuses a flood.
+    The page sends an input every 20 ms (50 Hz, on a timer) and controls now and then; 200 Hz
+    with a burst of 100 leaves room for that and refuses a flood.
     """
 
     def __init__(
