@@ -3,6 +3,7 @@ the loop's compute speed; and recordings written beside the drive, each to its o
 
 from __future__ import annotations
 
+import itertools
 import json
 import queue
 import time
@@ -109,3 +110,48 @@ def test_a_paced_recording_reports_the_pace_it_kept_and_each_gets_its_folder(
         compute = simulated / manifest["wall_time_s"]
         assert manifest["compute_realtime_factor"] == pytest.approx(compute)
         assert metrics["realtime_factor"] == pytest.approx(manifest["realtime_factor"])
+
+
+def test_a_reset_is_built_beside_the_loop_and_the_frames_go_on(tmp_path: Path) -> None:
+    """A new simulation that takes 0.6 s to build (a cold assistance compiles) does not
+    stall the frames: the old run drives on at 100 frames/s until the new one takes over,
+    whose clock starts again from zero."""
+    stamps: list[tuple[float, float]] = []  # (wall [s], the frame's simulated time [s])
+    worlds: list[float] = []
+
+    def send(text: str) -> None:
+        m = json.loads(text)
+        if m["type"] == "frame":
+            stamps.append((time.perf_counter(), m["t"]))
+        elif m["type"] == "world":
+            worlds.append(time.perf_counter())
+
+    setup = DriveSetup(
+        params=SystemParams(),
+        worlds={"arena": WorldChoice(scenario="arena")},
+        world="arena",
+        assist="none",
+        out_dir=tmp_path,
+    )
+    session = DriveSession(setup, send)
+    session.start()
+    make = session._make
+
+    def slow_make(*args: Any) -> Any:
+        time.sleep(0.6)
+        return make(*args)
+
+    session._make = slow_make  # type: ignore[method-assign]
+    try:
+        time.sleep(1.0)
+        asked = time.perf_counter()
+        session.submit(ControlMessage("reset"))
+        time.sleep(1.5)
+    finally:
+        session.stop()
+    assert len(worlds) == 2 and worlds[1] - asked >= 0.6  # put in place once built
+    around = [w for w, _ in stamps if asked - 0.5 <= w <= asked + 1.5]
+    gaps = [b - a for a, b in itertools.pairwise(around)]
+    assert max(gaps) < 0.3  # frames every 10 ms meanwhile: no 0.6 s freeze
+    after = [t for w, t in stamps if w > worlds[1]]
+    assert after and after[0] < 0.1  # the new run's clock

@@ -92,6 +92,18 @@ class DriveSetup:
     live: LiveSink | None = None  # drive --foxglove: shown the world and a snapshot at 50 Hz
 
 
+@dataclass(frozen=True, slots=True)
+class _Built:
+    """A simulation built for the session, and what it was built of."""
+
+    sim: Simulation
+    world: World
+    world_name: str
+    assist_name: str
+    recording: bool
+    world_text: str  # the world message for the pages
+
+
 class LiveSink(Protocol):
     """A second viewer of the drive (the Foxglove view of ``drive --foxglove``)."""
 
@@ -122,6 +134,9 @@ class DriveSession:
         self._behind_told = 0.0
         self._late_p99_ms = float("nan")  # refreshed once a second (a percentile is not free)
         self._writer = RecordingWriter()
+        self._builds = 0  # simulations asked of builder threads
+        self._asked = (setup.world, setup.assist)  # the last asked for, a build in flight too
+        self._ready: queue.Queue[tuple[int, _Built]] = queue.Queue()
 
     # ------------------------------------------------------------------ from other threads
 
@@ -164,24 +179,52 @@ class DriveSession:
     # ------------------------------------------------------------------ the loop's thread
 
     def _build(self) -> None:
-        """A fresh simulation of the chosen world and assistance, at the start pose."""
+        """A fresh simulation of the chosen world and assistance, built here (at the start)."""
+        self._install(self._make(self.world_name, self.assist_name, self._recording))
+
+    def _make(self, world_name: str, assist_name: str, recording: bool) -> _Built:
+        """A fresh simulation of ``world_name`` under ``assist_name``, at the start pose;
+        pure of the session's state, so a builder thread may run it beside the loop."""
         setup = self.setup
-        world, _, label = resolve_world(setup.worlds[self.world_name].spec(), setup.params)
-        assist = make_assist(self.assist_name, setup.params)
-        info = RunInfo(scenario=label, assist=self.assist_name, operator="cockpit", seed=setup.seed)
-        keep = None if self._recording else round(_KEEP_S / setup.params.sim.tick_s)
-        self._sim = Simulation(
+        world, _, label = resolve_world(setup.worlds[world_name].spec(), setup.params)
+        assist = make_assist(assist_name, setup.params)
+        info = RunInfo(scenario=label, assist=assist_name, operator="cockpit", seed=setup.seed)
+        keep = None if recording else round(_KEEP_S / setup.params.sim.tick_s)
+        sim = Simulation(
             world, setup.params, assist, self.operator, setup.seed, info, keep_ticks=keep
         )
-        self._world = world
+        text = json.dumps(world_message(world, world_name, assist_name, setup.params))
+        return _Built(sim, world, world_name, assist_name, recording, text)
+
+    def _build_beside(self, world_name: str, assist_name: str, recording: bool) -> None:
+        """Build the next simulation in a thread while the loop drives on; the loop puts it
+        in place when it is ready (a reset does not stall the frames). The latest asked wins."""
+        self._builds += 1
+        number = self._builds
+        self._asked = (world_name, assist_name)
+
+        def run() -> None:
+            try:
+                built = self._make(world_name, assist_name, recording)
+            except MpcteleopError as exc:  # a world file gone bad, a parameter refused
+                self._send(json.dumps({"type": "error", "error": str(exc)}))
+                return
+            self._ready.put((number, built))
+
+        threading.Thread(target=run, name="mpcteleop-build", daemon=True).start()
+
+    def _install(self, built: _Built) -> None:
+        """Drive ``built`` from now on: a new pacer, the world to every viewer."""
+        setup = self.setup
+        self._sim, self._world = built.sim, built.world
+        self.world_name, self.assist_name = built.world_name, built.assist_name
+        self._recording = built.recording
         self._pacer = Pacer(setup.params.sim.tick_s)
         self._last_sweep = self._last_solve = -1
-        self._world_text = json.dumps(
-            world_message(world, self.world_name, self.assist_name, setup.params)
-        )
+        self._world_text = built.world_text
         self._send(self._world_text)
         if setup.live is not None:
-            setup.live.show_world(world.walls)
+            setup.live.show_world(built.world.walls)
 
     def _loop(self) -> None:
         while not self._stop.is_set():
@@ -205,6 +248,13 @@ class DriveSession:
                 time.sleep(pacer.seconds_to_next())
 
     def _drain(self) -> None:
+        while True:  # a simulation built beside: put the latest asked for in place
+            try:
+                number, built = self._ready.get_nowait()
+            except queue.Empty:
+                break
+            if number == self._builds:
+                self._install(built)
         while True:
             try:
                 msg = self._commands.get_nowait()
@@ -217,20 +267,20 @@ class DriveSession:
 
     def _apply(self, msg: ControlMessage | ConfigMessage) -> None:
         if isinstance(msg, ConfigMessage):
-            self.world_name = msg.world or self.world_name
-            self.assist_name = msg.assist or self.assist_name
-            self._recording = False
-            self._build()
+            self._recording = False  # a recording in progress is dropped, as by a reset
+            self._build_beside(
+                msg.world or self._asked[0], msg.assist or self._asked[1], recording=False
+            )
         elif msg.action == "reset":
             self._recording = False
-            self._build()
+            self._build_beside(*self._asked, recording=False)
         elif msg.action == "pause":
             self._pacer.pause()
         elif msg.action == "resume":
             self._pacer.resume()
         elif msg.action == "record":
-            self._recording = True
-            self._build()
+            self._recording = False
+            self._build_beside(*self._asked, recording=True)
         elif msg.action == "stop" and self._recording:
             self._finish_recording()
 
