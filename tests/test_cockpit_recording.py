@@ -1,5 +1,6 @@
 """A recording's timing: the pace a paced run achieved (simulated over wall time), apart from
-the loop's compute speed; and recordings written beside the drive, each to its own folder."""
+the loop's compute speed; recordings written beside the drive, each to its own folder; and a
+reset built beside the loop, which drives on meanwhile."""
 
 from __future__ import annotations
 
@@ -155,3 +156,26 @@ def test_a_reset_is_built_beside_the_loop_and_the_frames_go_on(tmp_path: Path) -
     assert max(gaps) < 0.3  # frames every 10 ms meanwhile: no 0.6 s freeze
     after = [t for w, t in stamps if w > worlds[1]]
     assert after and after[0] < 0.1  # the new run's clock
+
+
+def test_simulate_paced_by_its_live_view_reports_the_pace_it_kept(tmp_path: Path) -> None:
+    """``simulate --foxglove`` paces the run to the wall clock: its realtime_factor is the
+    simulated over the wall time of the paced loop (no more than real time, give or take
+    the pacing's start), the compute speed apart and faster."""
+    pytest.importorskip("foxglove")
+    import subprocess
+    import sys
+
+    run = subprocess.run(
+        [sys.executable, "-m", "mpcteleop.cli", "simulate", "--scenario", "wall", "--duration",
+         "2", "--out", str(tmp_path / "run"), "--foxglove", "127.0.0.1:0", "--quiet"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    manifest = json.loads((tmp_path / "run" / "manifest.json").read_text())
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    paced = manifest["paced_wall_time_s"]
+    assert 1.0 < paced < 2.5  # about the 2 s simulated, less the snapshot before the first
+    assert metrics["realtime_factor"] == pytest.approx(manifest["realtime_factor"])
+    assert manifest["realtime_factor"] < 2.0  # the pace, not the compute speed
+    assert manifest["compute_realtime_factor"] > manifest["realtime_factor"]

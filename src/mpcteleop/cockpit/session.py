@@ -6,6 +6,11 @@ operator, read at the next tick) and controls (a queue, drained between ticks); 
 the server JSON texts to broadcast: a frame every :data:`FRAME_TICKS` ticks (100 Hz), the
 world after a reset or a switch, and the outcome of a recording.
 
+Nothing slow runs on the loop's thread: a reset, a switch or a new recording builds its
+simulation in a thread beside it (the old one drives on until it is ready), and a stopped
+recording is written by a worker process (:mod:`.recording`); only the trace's assembly is
+done here, with the pacer paused, so it is not owed as lateness.
+
 A recording starts from a reset (the world's start pose, the run's seed), so that the
 hand-force CSV it writes replays to the same trajectory through ``mpcteleop simulate
 --operator replay:FILE`` (the CSV carries every tick's hand force and clutch, written to
