@@ -99,6 +99,7 @@ def run_drive(args: argparse.Namespace) -> int:
     try:
         import uvicorn
 
+        from ..cockpit.hosts import WILDCARD_HOSTS, host_names
         from ..cockpit.server import Hub, build_app
         from ..cockpit.session import DriveSession, DriveSetup, WorldChoice
     except ImportError as exc:
@@ -151,6 +152,10 @@ def run_drive(args: argparse.Namespace) -> int:
     config = uvicorn.Config(app, log_level="warning", ws_max_size=65536, lifespan="on")
     server = uvicorn.Server(config)
     print(f"mpcteleop drive: cockpit at {url} (Ctrl-C to stop)", flush=True)
+    if args.host.strip("[]") in WILDCARD_HOSTS:  # the addresses another machine would use
+        for name in sorted(n for n in host_names(args.host) if n not in _LOCAL_HOSTS):
+            if name not in WILDCARD_HOSTS:
+                print(f"  also at http://{f'[{name}]' if ':' in name else name}:{port}/")
     if args.open:
         threading.Timer(0.5, webbrowser.open, args=(url,)).start()
     try:
