@@ -17,7 +17,7 @@ spring saturates at the rating when the cursor is half a workspace from the hand
 handle's own velocity (2 N s/m ...). With the teleoperation admittance a (0.1 m/s per N)
 the handle then follows the cursor in free space as a first-order lag of time constant
 ``(1 + a B) / (a K)`` = 0.1 s: fast enough to feel direct, slow enough that the 1 kHz
-loop, not the page's 60 Hz cursor, sets the dynamics.
+loop, not the page's 50 Hz cursor, sets the dynamics.
 
 Stale input (no message for ``stale_after_s`` = 0.25 s, the tab hidden, or no driver) zeroes
 the force and holds the clutch, so the robot is brought to a stop and held; the clutch's
@@ -138,7 +138,8 @@ class CouplingOperator:
             self._input = record
 
     def release(self) -> None:
-        """No driver any more: the hand lets go at once."""
+        """No driver any more: the hand lets go at once, and the frames' ``ack`` starts
+        again at the next step (the next driver numbers its inputs from 1)."""
         with self._lock:
             self._input = None
 
@@ -160,6 +161,8 @@ class CouplingOperator:
         now = self._clock()
         if inp is None or inp.hidden or now - inp.received_s > self.stale_after_s:
             self.stale = True
+            if inp is None:  # no driver: no input of a page that left is acknowledged
+                self.applied_seq = -1
             return OperatorAction(force=np.zeros(3), clutch=True)
         self.stale = False
         self.applied_seq = inp.seq

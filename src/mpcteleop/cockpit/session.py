@@ -6,6 +6,11 @@ operator, read at the next tick) and controls (a queue, drained between ticks); 
 the server JSON texts to broadcast: a frame every :data:`FRAME_TICKS` ticks (100 Hz), the
 world after a reset or a switch, and the outcome of a recording.
 
+Nothing slow runs on the loop's thread: a reset, a switch or a new recording builds its
+simulation in a thread beside it (the old one drives on until it is ready), and a stopped
+recording is written by a worker process (:mod:`.recording`); only the trace's assembly is
+done here, with the pacer paused, so it is not owed as lateness.
+
 A recording starts from a reset (the world's start pose, the run's seed), so that the
 hand-force CSV it writes replays to the same trajectory through ``mpcteleop simulate
 --operator replay:FILE`` (the CSV carries every tick's hand force and clutch, written to
@@ -29,17 +34,16 @@ from typing import Any, Protocol
 from ..avoidance.registry import ASSISTS, make_assist
 from ..errors import MpcteleopError
 from ..geometry import FloatArray
-from ..outputs import json_text, output_dir
+from ..outputs import json_text
 from ..params import SystemParams
-from ..report.run_folder import write_run
 from ..sim.loop import RunInfo, Simulation
-from ..sim.operators import write_hand_csv
 from ..sim.session import RunSpec, resolve_world, world_manifest
 from ..sim.snapshot import Snapshot
 from ..sim.world import World
 from .coupling import CouplingGains, CouplingOperator
 from .frames import frame, world_message
-from .pacing import Pacer
+from .pacing import Pacer, paced_timing
+from .recording import RecordingWriter
 from .schema import ConfigMessage, ControlMessage
 
 __all__ = ["FRAME_TICKS", "MAX_RECORDING_S", "DriveSession", "DriveSetup", "WorldChoice"]
@@ -93,6 +97,18 @@ class DriveSetup:
     live: LiveSink | None = None  # drive --foxglove: shown the world and a snapshot at 50 Hz
 
 
+@dataclass(frozen=True, slots=True)
+class _Built:
+    """A simulation built for the session, and what it was built of."""
+
+    sim: Simulation
+    world: World
+    world_name: str
+    assist_name: str
+    recording: bool
+    world_text: str  # the world message for the pages
+
+
 class LiveSink(Protocol):
     """A second viewer of the drive (the Foxglove view of ``drive --foxglove``)."""
 
@@ -122,6 +138,10 @@ class DriveSession:
         self._last_sweep = self._last_solve = -1
         self._behind_told = 0.0
         self._late_p99_ms = float("nan")  # refreshed once a second (a percentile is not free)
+        self._writer = RecordingWriter()
+        self._builds = 0  # simulations asked of builder threads
+        self._asked = (setup.world, setup.assist)  # the last asked for, a build in flight too
+        self._ready: queue.Queue[tuple[int, _Built]] = queue.Queue()
 
     # ------------------------------------------------------------------ from other threads
 
@@ -132,10 +152,12 @@ class DriveSession:
         self._thread.start()
 
     def stop(self) -> None:
-        """End the simulation thread (waits up to 5 s); a recording in progress is not written."""
+        """End the simulation thread (waits up to 5 s) and finish writing the recordings
+        stopped before; a recording in progress is not written."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
+        self._writer.close()
 
     def submit(self, message: ControlMessage | ConfigMessage) -> None:
         """A control or a switch, carried out by the loop between two ticks."""
@@ -162,24 +184,52 @@ class DriveSession:
     # ------------------------------------------------------------------ the loop's thread
 
     def _build(self) -> None:
-        """A fresh simulation of the chosen world and assistance, at the start pose."""
+        """A fresh simulation of the chosen world and assistance, built here (at the start)."""
+        self._install(self._make(self.world_name, self.assist_name, self._recording))
+
+    def _make(self, world_name: str, assist_name: str, recording: bool) -> _Built:
+        """A fresh simulation of ``world_name`` under ``assist_name``, at the start pose;
+        pure of the session's state, so a builder thread may run it beside the loop."""
         setup = self.setup
-        world, _, label = resolve_world(setup.worlds[self.world_name].spec(), setup.params)
-        assist = make_assist(self.assist_name, setup.params)
-        info = RunInfo(scenario=label, assist=self.assist_name, operator="cockpit", seed=setup.seed)
-        keep = None if self._recording else round(_KEEP_S / setup.params.sim.tick_s)
-        self._sim = Simulation(
+        world, _, label = resolve_world(setup.worlds[world_name].spec(), setup.params)
+        assist = make_assist(assist_name, setup.params)
+        info = RunInfo(scenario=label, assist=assist_name, operator="cockpit", seed=setup.seed)
+        keep = None if recording else round(_KEEP_S / setup.params.sim.tick_s)
+        sim = Simulation(
             world, setup.params, assist, self.operator, setup.seed, info, keep_ticks=keep
         )
-        self._world = world
+        text = json.dumps(world_message(world, world_name, assist_name, setup.params))
+        return _Built(sim, world, world_name, assist_name, recording, text)
+
+    def _build_beside(self, world_name: str, assist_name: str, recording: bool) -> None:
+        """Build the next simulation in a thread while the loop drives on; the loop puts it
+        in place when it is ready (a reset does not stall the frames). The latest asked wins."""
+        self._builds += 1
+        number = self._builds
+        self._asked = (world_name, assist_name)
+
+        def run() -> None:
+            try:
+                built = self._make(world_name, assist_name, recording)
+            except MpcteleopError as exc:  # a world file gone bad, a parameter refused
+                self._send(json.dumps({"type": "error", "error": str(exc)}))
+                return
+            self._ready.put((number, built))
+
+        threading.Thread(target=run, name="mpcteleop-build", daemon=True).start()
+
+    def _install(self, built: _Built) -> None:
+        """Drive ``built`` from now on: a new pacer, the world to every viewer."""
+        setup = self.setup
+        self._sim, self._world = built.sim, built.world
+        self.world_name, self.assist_name = built.world_name, built.assist_name
+        self._recording = built.recording
         self._pacer = Pacer(setup.params.sim.tick_s)
         self._last_sweep = self._last_solve = -1
-        self._world_text = json.dumps(
-            world_message(world, self.world_name, self.assist_name, setup.params)
-        )
+        self._world_text = built.world_text
         self._send(self._world_text)
         if setup.live is not None:
-            setup.live.show_world(world.walls)
+            setup.live.show_world(built.world.walls)
 
     def _loop(self) -> None:
         while not self._stop.is_set():
@@ -203,6 +253,13 @@ class DriveSession:
                 time.sleep(pacer.seconds_to_next())
 
     def _drain(self) -> None:
+        while True:  # a simulation built beside: put the latest asked for in place
+            try:
+                number, built = self._ready.get_nowait()
+            except queue.Empty:
+                break
+            if number == self._builds:
+                self._install(built)
         while True:
             try:
                 msg = self._commands.get_nowait()
@@ -215,20 +272,20 @@ class DriveSession:
 
     def _apply(self, msg: ControlMessage | ConfigMessage) -> None:
         if isinstance(msg, ConfigMessage):
-            self.world_name = msg.world or self.world_name
-            self.assist_name = msg.assist or self.assist_name
-            self._recording = False
-            self._build()
+            self._recording = False  # a recording in progress is dropped, as by a reset
+            self._build_beside(
+                msg.world or self._asked[0], msg.assist or self._asked[1], recording=False
+            )
         elif msg.action == "reset":
             self._recording = False
-            self._build()
+            self._build_beside(*self._asked, recording=False)
         elif msg.action == "pause":
             self._pacer.pause()
         elif msg.action == "resume":
             self._pacer.resume()
         elif msg.action == "record":
-            self._recording = True
-            self._build()
+            self._recording = False
+            self._build_beside(*self._asked, recording=True)
         elif msg.action == "stop" and self._recording:
             self._finish_recording()
 
@@ -265,31 +322,37 @@ class DriveSession:
             )
 
     def _finish_recording(self) -> None:
-        """Hand the recorded trace to a writer thread; the loop drives on."""
-        sim = self._sim
+        """Hand the recorded trace to the writer process; the loop drives on.
+
+        Assembling the trace is the one part done here (the simulation is this thread's):
+        the pacer is paused meanwhile, so it is not owed as lateness.
+        """
+        sim, pacer = self._sim, self._pacer
         assert sim is not None
+        running_s = pacer.running_s()
+        paused = pacer.paused
+        pacer.pause()
         trace = sim.trace()
         trace.manifest.update(world_manifest(sim.world))
+        trace.manifest.update(paced_timing(trace.manifest, sim.t_s, running_s))
         sim.keep_last(round(_KEEP_S / self.setup.params.sim.tick_s))
+        if not paused:
+            pacer.resume()
         self._recording = False
         choice = self.setup.worlds[self.world_name]
-        threading.Thread(
-            target=self._write, args=(trace, choice, self.assist_name), daemon=True
-        ).start()
+        target = self._writer.next_target(self.setup.out_dir)
+        replay = self._replay_command(target, choice, self.assist_name, trace)
 
-    def _write(self, trace: Any, choice: WorldChoice, assist: str) -> None:
-        try:
-            target = _next_run_dir(self.setup.out_dir)
-            with output_dir(target, option="--out", force=False, kind="recording") as tmp:
-                write_run(trace, tmp)
-                csv = tmp / "hand_force.csv"
-                write_hand_csv(csv, trace["t"], trace["f_m"], trace["clutch"])
-                replay = self._replay_command(target, choice, assist, trace)
-                (tmp / "replay.txt").write_text(replay + "\n", encoding="utf-8")
+        def done(error: str | None) -> None:
+            if error is not None:
+                self._send(
+                    json.dumps({"type": "error", "error": f"recording not written: {error}"})
+                )
+                return
             print(f"mpcteleop drive: recorded {target}\n  replay: {replay}", flush=True)
             self._send(json_text({"type": "recorded", "path": str(target), "replay": replay}, None))
-        except (MpcteleopError, OSError) as exc:
-            self._send(json.dumps({"type": "error", "error": f"recording not written: {exc}"}))
+
+        self._writer.submit(trace, target, replay, done)
 
     def _replay_command(self, target: Path, choice: WorldChoice, assist: str, trace: Any) -> str:
         n = trace["t"].shape[0]
@@ -300,11 +363,3 @@ class DriveSession:
             "--seed", str(self.setup.seed), "--out", str(target.parent / (target.name + "-replay")),
         ]  # fmt: skip
         return shlex.join(args)
-
-
-def _next_run_dir(out: Path) -> Path:
-    """``out/run-001``, ``run-002`` ...: the first that does not exist."""
-    i = 1
-    while (out / f"run-{i:03d}").exists():
-        i += 1
-    return out / f"run-{i:03d}"
