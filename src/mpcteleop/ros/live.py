@@ -217,7 +217,9 @@ class LiveView:
         self._units = transducer_poses(params.sonar.units)
         self._radius = params.robot.radius_m
         self._start_ns = time.time_ns()
-        self._wall0 = time.perf_counter()
+        # The pacing clock starts at the first frame: the kernels load before it, and a
+        # clock started here would let the first second of the run catch up unpaced.
+        self._wall0: float | None = None
         self._last_static = -math.inf
         c = self._ctx
         self.tf = ch.FrameTransformsChannel("/tf", context=c)
@@ -235,7 +237,7 @@ class LiveView:
         from now, so the view's clock never goes back."""
         self._walls = np.asarray(walls, dtype=float).reshape(-1, 4)
         self._start_ns = time.time_ns()
-        self._wall0 = time.perf_counter()
+        self._wall0 = None
         self._last_static = -math.inf
 
     @property
@@ -270,6 +272,8 @@ class LiveView:
     def observe(self, frame: Snapshot) -> None:
         """Publish one frame of the run (the loop's ``observer`` callback)."""
         t = float(frame.t_s)
+        if self._wall0 is None:
+            self._wall0 = time.perf_counter() - t
         if self._pace:
             ahead = t - (time.perf_counter() - self._wall0)
             if ahead > 0:
