@@ -108,9 +108,10 @@ def run_node(args: argparse.Namespace) -> int:
 
         ros1()  # fail early, before the kernels load
     else:
-        from ..node.ros2 import dds
+        from ..node.ros2 import dds, domain_id
 
-        dds()
+        dds()  # fail early (exit 2) on a missing extra or a bad ROS_DOMAIN_ID
+        domain_id()
 
     def warn(text: str) -> None:
         print(f"mpcteleop node: warning: {text}", file=sys.stderr)
@@ -146,9 +147,10 @@ def run_robot_sim(args: argparse.Namespace) -> int:
 
         ros1()
     else:
-        from ..node.ros2 import dds
+        from ..node.ros2 import dds, domain_id
 
-        dds()
+        dds()  # fail early (exit 2) on a missing extra or a bad ROS_DOMAIN_ID
+        domain_id()
     sim = RobotSim(world, params, seed=args.seed)
     stop = _stop_event(args.duration)
     print(f"robot-sim: {world.name}, transport {args.transport}", file=sys.stderr, flush=True)
