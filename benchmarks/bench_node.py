@@ -5,8 +5,9 @@
    driving toward the wall and back (0.4 m/s, 5 s each way). For each sonar sweep the node
    takes, the time from the sweep's stamp (the simulator's wall clock just before it writes)
    to the node writing the ``cmd_vel`` of the first step that saw it (``NodeLoop``'s
-   ``on_output`` hook): p50/p95/p99, beside the solve times of the same run. Target: p95
-   at most 5 ms beyond the solve time's p95.
+   ``on_output`` hook finds the step; the write is timed at ``Ros2Outlet.command``):
+   p50/p95/p99, split at the node's reader thread, beside the solve times of the same run.
+   Target: p95 at most 5 ms beyond the solve time's p95.
 2. CPU: this process's (the node, plus the benchmark's joystick and sonar reader) and the
    simulator's, as a share of one core over the same run (psutil).
 3. Closed loop on generated cases (:func:`~mpcteleop.bench.cases.draw_case`): the robot
@@ -42,6 +43,7 @@ from mpcteleop.avoidance.registry import make_assist
 from mpcteleop.bench.cases import draw_case
 from mpcteleop.bench.closed_loop import auto_duration_s
 from mpcteleop.config import preset
+from mpcteleop.node import ros2
 from mpcteleop.node.core import NodeCore
 from mpcteleop.node.inputs import CloudIn, NodeOutput, OdomIn, TransformIn, TwistIn
 from mpcteleop.node.params import NodeParams
@@ -114,8 +116,17 @@ def latency(duration_s: float, tmp: Path) -> dict[str, Any]:
     offset_ns = time.time_ns() - time.monotonic_ns()
     seen = [-math.inf]
 
+    written = [0]  # when the node last wrote cmd_vel [ns]
+    command = ros2.Ros2Outlet.command
+
+    def timed(outlet: ros2.Ros2Outlet, v_m_s: float, omega_rad_s: float) -> None:
+        command(outlet, v_m_s, omega_rad_s)
+        written[0] = time.time_ns()
+
+    ros2.Ros2Outlet.command = timed  # type: ignore[method-assign,assignment]  # timed here
+
     def hook(out: NodeOutput, _t: float) -> None:
-        wall = time.time_ns()
+        wall = written[0]
         if out.solve is not None:
             solve_ms.append(out.solve.solve_ms)
         clock = core.sensing.streams.get(INPUTS["sonar"])
@@ -147,14 +158,19 @@ def latency(duration_s: float, tmp: Path) -> dict[str, Any]:
         node.join(timeout=5)
         _end(sim)
     sent = np.asarray(stamps, dtype=float)
-    lat_ms = []
+    lat_ms: list[float] = []
+    split_ms: list[tuple[float, float]] = []  # (sweep written to the node's reader, to cmd_vel)
     for arrival, wall in events:  # the sweep the node took: the latest stamped before
         k = int(np.searchsorted(sent, arrival + 1e6, side="right")) - 1
         if k >= 0:
             lat_ms.append((wall - sent[k]) * 1e-6)
+            split_ms.append(((arrival - sent[k]) * 1e-6, (wall - arrival) * 1e-6))
     lat, sol = _pct(lat_ms), _pct(solve_ms)
+    dds_in, node_ms = ([r[i] for r in split_ms] for i in (0, 1))
     beyond = lat.get("p95", math.nan) - sol.get("p95", math.nan)
+    ros2.Ros2Outlet.command = command  # type: ignore[method-assign]
     return {"latency_ms": lat, "solve_ms": sol, "p95_beyond_solve_ms": beyond,
+            "dds_in_ms": _pct(dds_in), "reader_to_cmd_vel_ms": _pct(node_ms),
             "cpu_share_of_one_core": cpu, "steps_counted": core.counters()}  # fmt: skip
 
 
