@@ -1,7 +1,7 @@
 """Solver benchmark: the production SQP against scipy SLSQP and CasADi IPOPT on the same MPC
 problems.
 
-The same as ``mpcteleop bench solver`` (see :mod:`mpcteleop.cli.solver`): synthetic
+The same as ``mpcteleop bench solver`` (see :mod:`mpcteleop.cli.bench_solver`): synthetic
 near-wall sets and problems recorded from closed-loop runs, every solver timed in the same
 run, the speed-up against each reference and the cost gap to it, with the machine load.
 

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from mpcteleop.cli import bench as cli_bench
+from mpcteleop.cli import bench_closed_loop as cli_bench
 from mpcteleop.geometry import point_segment_distance
 from mpcteleop.sim.generator import (
     KINDS,

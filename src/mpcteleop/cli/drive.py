@@ -166,7 +166,7 @@ def _live_view(args: argparse.Namespace, params: Any) -> Any:
     """The Foxglove server ``--foxglove`` asks for (walls come with each world), or None."""
     if args.foxglove is None:
         return None
-    from .ros import ros_imports
+    from .bags import ros_imports
 
     ros_imports("foxglove")
     from ..ros.live import LiveView, parse_address

@@ -19,7 +19,7 @@ from .args import (
     params_from_args,
     start_pose,
 )
-from .ros import add_ros_option, ros_imports
+from .bags import add_ros_option, ros_imports
 
 __all__ = ["add_simulate_parser", "run_simulate"]
 

@@ -16,6 +16,9 @@ input (a missing topic, a wrong type, stamps or bag times that go back, a trunca
 the message names the bag, the topic, the message index or the offset).
 
 The ``ros`` extra (``pip install mpcteleop[ros]``) provides rosbags, mcap and foxglove-sdk.
+The bag options of ``simulate`` (``--bag``, ``--stamp-origin``, ``--foxglove``:
+:func:`add_ros_option`) and the check that the extra is installed (:func:`ros_imports`,
+also for ``drive --foxglove``) live here beside the two bag commands.
 """
 
 from __future__ import annotations
