@@ -16,7 +16,7 @@ from mpcteleop.sim.loop import run
 from mpcteleop.sim.operators import CarelessOperator, PathOperator
 from mpcteleop.sim.scenarios import get_scenario
 from mpcteleop.sim.trace import Trace
-from mpcteleop.sim.watchdog import Hold, RingMonitor, guard_hand
+from mpcteleop.sim.watchdog import Hold, RingMonitor, guard_hand, new_clock
 from mpcteleop.sim.world import World
 from mpcteleop.sonar import SonarRing
 
@@ -174,7 +174,7 @@ def test_the_hand_guard_bounds_every_axis_on_both_sides(axis: int, sign: float) 
     """A sample beyond ``hand_force_max`` on any one axis (either sign; the torque too) is a
     sensor fault: rejected and counted, the last good sample held. One within it passes."""
     limit = np.asarray(SystemParams().watchdog.hand_force_max)
-    hand, clock, counts = np.zeros(3), np.array([0.0, 0.0]), np.zeros(2, dtype=np.int64)
+    hand, clock, counts = np.zeros(3), new_clock(0.0, 0.0, 0.0), np.zeros(2, dtype=np.int64)
     good = np.array([1.0, -1.0, 0.1])
     np.testing.assert_array_equal(
         guard_hand(good, False, 0.0, hand, clock, counts, limit, 0.1), good
@@ -331,7 +331,7 @@ def _turning_at_a_wall(dead: int | None) -> RingMonitor:
     monitor = RingMonitor(params.watchdog, params.sonar)
     walls = np.array([[0.8, -5.0, 0.8, 5.0]])
     rng = np.random.default_rng(3)
-    state, clock = ring.initial_state(), np.zeros(3)
+    state, clock = ring.initial_state(), new_clock(0.0, 0.0, 0.0)
     headings = np.radians(np.r_[np.arange(-40, 40, 4), np.arange(40, -40, -4)])
     for k, heading in enumerate(headings):
         pose = np.array([0.0, 0.0, heading])

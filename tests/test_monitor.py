@@ -24,7 +24,7 @@ from mpcteleop.geometry import point_segment_distance
 from mpcteleop.params import MonitorParams, SystemParams
 from mpcteleop.presets import default_params
 from mpcteleop.report.metrics import run_metrics
-from mpcteleop.robot import drive_tick
+from mpcteleop.robot import RobotLimits, drive_tick, new_motion
 from mpcteleop.sim.loop import Simulation, run
 from mpcteleop.sim.operators import ReplayOperator
 from mpcteleop.sim.scenarios import get_scenario
@@ -95,17 +95,19 @@ def test_braking_law_stops_within_the_free_distance() -> None:
     # The robot at the speed the law allows for the free length s, the monitor limiting a
     # full-speed command every tick: it stops within s, and the law wastes under 1 mm.
     m = MonitorLimits(True, R, A, 1.0, DT)
-    limits = np.array([1.0, 5.0, A, 30.0])
+    limits = RobotLimits(
+        max_speed_m_s=1.0, max_turn_rate_rad_s=5.0, accel_m_s2=A, turn_accel_rad_s2=30.0
+    )
     for gap in (0.01, 0.05, 0.1, 0.167):
         start = np.array([1.0 - R - gap, 0.0, 0.0])
         free = free_arc_length(start, 1.0, 0.0, R, WALL, 1.0)
         assert free == pytest.approx(gap, abs=1e-12)
-        pose, v, st, out = start.copy(), stopping_speed(free, A, DT), monitor_state(), np.empty(6)
+        pose, v, st, out = start.copy(), stopping_speed(free, A, DT), monitor_state(), new_motion()
         for _ in range(2000):
             v_des = limit_speed(pose, 1.0, 0.0, WALL, m, st)
             v, _, contact = drive_tick(pose, v, 0.0, v_des, 0.0, limits, R, WALL, DT, out)
             assert not contact
-            pose = out[:3].copy()
+            pose = out.pose.copy()
         travelled = pose[0] - start[0]
         assert v == 0.0 and travelled <= free and free - travelled < 1e-3
 

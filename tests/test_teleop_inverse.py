@@ -10,6 +10,7 @@ from mpcteleop.params import TeleopParams
 from mpcteleop.teleop import (
     controller_tick,
     felt_force_of_command,
+    new_output,
     operator_force_for_command,
     robot_jacobian,
     teleop_gains,
@@ -23,7 +24,7 @@ def _tick(p: TeleopParams, theta: float, f_m: np.ndarray, qd: np.ndarray, c_d: n
     xd_s = robot_jacobian(theta) @ qd
     x_s = np.array([0.4, -1.2, theta])
     filt = np.vstack((xd_s / kp, xd_s, f_m))
-    new, out = np.empty((3, 3)), np.empty(8)
+    new, out = np.empty((3, 3)), new_output()
     controller_tick(
         teleop_gains(p), p.k_h, p.w_x, p.w_c, 0.3, filt, x_s / kp, xd_s / kp, f_m, x_s, xd_s,
         c_d, new, out,
@@ -40,7 +41,7 @@ def test_operator_force_reproduces_the_command(w_c: float) -> None:
         qd = rng.uniform([-0.8, -2.0], [0.8, 2.0])
         f_m = operator_force_for_command(p, theta, qd)
         out = _tick(p, theta, f_m, qd, np.zeros(3))
-        np.testing.assert_allclose(out[3:5], qd, atol=1e-12)
+        np.testing.assert_allclose(out.qd_s_des, qd, atol=1e-12)
         # The operator does not push sideways: f_m lies along the heading (and the turn).
         assert abs(-np.sin(theta) * f_m[0] + np.cos(theta) * f_m[1]) < 1e-12
 
@@ -53,4 +54,4 @@ def test_felt_force_of_command_is_the_controllers(w_c: float) -> None:
         theta = rng.uniform(-np.pi, np.pi)
         c_d = rng.normal(size=3)
         out = _tick(p, theta, rng.normal(size=3), rng.normal(size=2), c_d)
-        np.testing.assert_allclose(felt_force_of_command(p, theta, c_d), out[5:8], atol=1e-12)
+        np.testing.assert_allclose(felt_force_of_command(p, theta, c_d), out.f_c, atol=1e-12)

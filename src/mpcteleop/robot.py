@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -22,7 +23,16 @@ from ._jit import jit
 from .geometry import FloatArray, circle_overlaps, swept_circle_fraction
 from .params import RobotParams
 
-__all__ = ["OVERLAP_TOL_M", "Robot", "RobotState", "arc_step", "drive_tick"]
+__all__ = [
+    "OVERLAP_TOL_M",
+    "Motion",
+    "Robot",
+    "RobotLimits",
+    "RobotState",
+    "arc_step",
+    "drive_tick",
+    "new_motion",
+]
 
 # Depth under the radius at which the footprint overlaps a wall [m]. A blocked move leaves
 # the centre at the radius up to the rounding of the first-touch solve, a few ulp of the
@@ -48,6 +58,46 @@ def arc_step(pose: FloatArray, v: float, omega: float, dt_s: float) -> FloatArra
     return np.array([chord * math.cos(heading), chord * math.sin(heading), omega * dt_s])
 
 
+class RobotLimits(NamedTuple):
+    """The onboard controller's limits (:class:`~mpcteleop.params.RobotParams`), by name.
+
+    max_speed_m_s : |v| at most [m/s]; max_turn_rate_rad_s : |omega| at most [rad/s]
+    accel_m_s2 : |dv/dt| at most [m/s^2]; turn_accel_rad_s2 : |domega/dt| at most [rad/s^2]
+    """
+
+    max_speed_m_s: float
+    max_turn_rate_rad_s: float
+    accel_m_s2: float
+    turn_accel_rad_s2: float
+
+    @classmethod
+    def of(cls, params: RobotParams) -> RobotLimits:
+        """The limits of the robot ``params``."""
+        return cls(
+            max_speed_m_s=float(params.max_speed_m_s),
+            max_turn_rate_rad_s=float(params.max_turn_rate_rad_s),
+            accel_m_s2=float(params.accel_m_s2),
+            turn_accel_rad_s2=float(params.turn_accel_rad_s2),
+        )
+
+
+class Motion(NamedTuple):
+    """Where one tick of :func:`drive_tick` leaves the robot, as the arrays it writes into.
+
+    pose : (3,) x [m], y [m], theta [rad] (unwrapped); xd : (3,) its task velocity
+    J_s(theta) (v, omega) of (3.26) [m/s, m/s, rad/s]
+    """
+
+    pose: FloatArray
+    xd: FloatArray
+
+
+@jit
+def new_motion() -> Motion:
+    """An uninitialised :class:`Motion` (from Python or a kernel)."""
+    return Motion(np.empty(3), np.empty(3))
+
+
 @dataclass(slots=True)
 class RobotState:
     """Pose (x [m], y [m], theta [rad], theta unwrapped), its rate, and the robot's speeds."""
@@ -66,31 +116,32 @@ def drive_tick(
     omega: float,
     v_des: float,
     omega_des: float,
-    limits: FloatArray,
+    limits: RobotLimits,
     radius: float,
     walls: FloatArray,
     dt: float,
-    out: FloatArray,
+    out: Motion,
 ) -> tuple[float, float, bool]:
     """One tick of the onboard controller and the motion, with contact.
 
     The speeds approach the clipped command at most at the acceleration limits; the pose
     moves along the exact arc (see :func:`arc_step`); a translation that would bring the
     footprint into a wall stops at first contact (:func:`swept_circle_fraction`) and zeroes
-    the forward speed. ``limits`` is (max speed, max turn rate, accel, turn accel).
+    the forward speed, within ``limits``.
 
     Contact: the move was blocked, or the footprint at ``pose`` overlaps a wall by more
     than :data:`OVERLAP_TOL_M` (it started inside one; only the blocked move stops it).
 
-    The new pose and task velocity (3.26) are written into ``out`` (6,).
+    The new pose and task velocity (3.26) are written into ``out``.
 
     Returns
     -------
     v [m/s]; omega [rad/s]; contact
     """
-    v_cmd = min(limits[0], max(-limits[0], v_des))
-    w_cmd = min(limits[1], max(-limits[1], omega_des))
-    dv, dw = limits[2] * dt, limits[3] * dt
+    v_max, w_max = limits.max_speed_m_s, limits.max_turn_rate_rad_s
+    v_cmd = min(v_max, max(-v_max, v_des))
+    w_cmd = min(w_max, max(-w_max, omega_des))
+    dv, dw = limits.accel_m_s2 * dt, limits.turn_accel_rad_s2 * dt
     v = v + min(dv, max(-dv, v_cmd - v))
     omega = omega + min(dw, max(-dw, w_cmd - omega))
     step = arc_step(pose, v, omega, dt)
@@ -99,12 +150,13 @@ def drive_tick(
     if blocked:
         v = 0.0
     contact = blocked or circle_overlaps(pose[:2], radius - OVERLAP_TOL_M, walls)
-    out[0] = pose[0] + fraction * step[0]
-    out[1] = pose[1] + fraction * step[1]
-    out[2] = pose[2] + step[2]
-    out[3] = v * math.cos(out[2])
-    out[4] = v * math.sin(out[2])
-    out[5] = omega
+    new, xd = out.pose, out.xd
+    new[0] = pose[0] + fraction * step[0]
+    new[1] = pose[1] + fraction * step[1]
+    new[2] = pose[2] + step[2]
+    xd[0] = v * math.cos(new[2])
+    xd[1] = v * math.sin(new[2])
+    xd[2] = omega
     return v, omega, contact
 
 
@@ -114,14 +166,7 @@ class Robot:
     def __init__(self, params: RobotParams, dt_s: float) -> None:
         self.params = params
         self.dt_s = dt_s
-        self.limits = np.array(
-            [
-                params.max_speed_m_s,
-                params.max_turn_rate_rad_s,
-                params.accel_m_s2,
-                params.turn_accel_rad_s2,
-            ]
-        )
+        self.limits = RobotLimits.of(params)
 
     def initial_state(self, pose: FloatArray) -> RobotState:
         """The robot at rest at ``pose`` (3,) (x [m], y [m], theta [rad]), out of contact."""
@@ -141,7 +186,7 @@ class Robot:
         v_des, omega_des : commanded speeds [m/s], [rad/s] (3.21)
         walls : (M, 4) wall segments near the robot [m]
         """
-        out = np.empty(6)
+        out = new_motion()
         v, omega, contact = drive_tick(
             state.pose,
             state.v,
@@ -154,4 +199,4 @@ class Robot:
             self.dt_s,
             out,
         )
-        return RobotState(pose=out[0:3], xd=out[3:6], v=v, omega=omega, in_contact=contact)
+        return RobotState(pose=out.pose, xd=out.xd, v=v, omega=omega, in_contact=contact)

@@ -43,6 +43,7 @@ __all__ = [
     "felt_velocity",
     "filter_gain",
     "master_velocity_command",
+    "new_output",
     "operator_force_for_command",
     "pantograph_jacobian",
     "projection_blocks",
@@ -291,6 +292,26 @@ def master_velocity_command(
     return np.asarray(out[:, 0] / kp)
 
 
+class TeleopOutput(NamedTuple):
+    """One controller step, as the arrays :func:`controller_tick` writes into.
+
+    xd_m_des : (3,) the master task velocity command (3.13) [m/s, m/s, rad/s]
+    qd_s_des : (2,) the robot's command (v [m/s], omega [rad/s]) (3.21)
+    f_c : (3,) the felt force (3.24) [N, N, N m]
+    """
+
+    xd_m_des: FloatArray
+    qd_s_des: FloatArray
+    f_c: FloatArray
+
+
+@jit
+def new_output() -> TeleopOutput:
+    """An uninitialised :class:`TeleopOutput` for :func:`controller_tick` (from Python or a
+    kernel)."""
+    return TeleopOutput(np.empty(3), np.empty(2), np.empty(3))
+
+
 @jit
 def controller_tick(
     gains: Gains,
@@ -306,15 +327,16 @@ def controller_tick(
     xd_s: FloatArray,
     c_d: FloatArray,
     filt_out: FloatArray,
-    out: FloatArray,
+    out: TeleopOutput,
 ) -> None:
     """One tick of the controller: filters (3.15), commands (3.13), (3.14), (3.21), force (3.24).
 
     ``filt`` is the (3, 3) filter state: rows filtered master velocity, filtered slave
     velocity, filtered hand force. The slave has no force sensor (f_s = 0). Results are
     written into the caller's fresh arrays (returning arrays from compiled code costs more
-    than the arithmetic): ``filt_out`` (3, 3) the new filter state, ``out`` (8,) the master
-    task velocity command (3), the robot's (v, omega) command (2) and the felt force (3).
+    than the arithmetic): ``filt_out`` (3, 3) the new filter state, ``out`` the master task
+    velocity command (3.13), the robot's (v, omega) command (3.21) and the felt force (3.24)
+    (:class:`TeleopOutput`).
     """
     new = filt + filter_g * (np.vstack((xd_m, xd_s, f_m)) - filt)
     J = robot_jacobian(x_s[2])
@@ -327,9 +349,9 @@ def controller_tick(
     qd_s_des = _matmul(pinv, np.concatenate((xd_s_des, c_d)).reshape(-1, 1))[:, 0]
     f_c = felt_force(gains.a, J, J, w_x, w_c, pinv, c_d)
     filt_out[:, :] = new
-    out[0:3] = xd_m_des
-    out[3:5] = qd_s_des
-    out[5:8] = f_c
+    out.xd_m_des[:] = xd_m_des
+    out.qd_s_des[:] = qd_s_des
+    out.f_c[:] = f_c
 
 
 def felt_force_of_command(p: TeleopParams, theta: float, c_d: FloatArray) -> FloatArray:
@@ -405,15 +427,6 @@ class TeleopState:
         return cls(filt=np.zeros((3, 3)))
 
 
-@dataclass(frozen=True, slots=True)
-class TeleopOutput:
-    """One controller step: master task velocity command, slave joint command, felt force."""
-
-    xd_m_des: FloatArray  # (3,) [m/s, m/s, rad/s]
-    qd_s_des: FloatArray  # (2,) (v [m/s], omega [rad/s])
-    f_c: FloatArray  # (3,) [N, N, N m]
-
-
 class TeleopController:
     """Block: the high-level controller (3.13)-(3.21), with the filters (3.15) at ``dt_s``.
 
@@ -445,7 +458,7 @@ class TeleopController:
         """Advance the filters one tick and compute the commands (3.13), (3.21) and (3.24)."""
         p = self.params
         filt = np.empty((3, 3))
-        out = np.empty(8)
+        out = new_output()
         controller_tick(
             self.gains,
             p.k_h,
@@ -462,6 +475,4 @@ class TeleopController:
             filt,
             out,
         )
-        return TeleopState(filt=filt), TeleopOutput(
-            xd_m_des=out[0:3], qd_s_des=out[3:5], f_c=out[5:8]
-        )
+        return TeleopState(filt=filt), out

@@ -14,16 +14,16 @@ from collections.abc import Sequence
 from typing import Any, TextIO
 
 from ..errors import MpcteleopError, MpcteleopWarning
+from .bags import add_export_parser, add_replay_parser
 from .bench_closed_loop import add_bench_closed_loop_parser
+from .bench_solver import add_bench_solver_parser
 from .compile import add_compile_parser
 from .drive import add_drive_parser
 from .lines import add_lines_parser, run_lines
 from .node import add_node_parser, add_robot_sim_parser
 from .reproduce import add_reproduce_parser
-from .bags import add_export_parser, add_replay_parser
 from .scenarios import add_scenarios_parser
 from .simulate import add_simulate_parser
-from .bench_solver import add_bench_solver_parser
 
 __all__ = ["build_parser", "main"]
 

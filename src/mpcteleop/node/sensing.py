@@ -26,7 +26,7 @@ import numpy as np
 from ..geometry import FloatArray
 from ..mapping.adapters import PointsModel, SegmentsModel
 from ..params import SystemParams
-from ..sim.watchdog import RingMonitor
+from ..sim.watchdog import RingMonitor, new_clock
 from ..sonar import transducer_poses, world_points
 from .frames import FrameTree
 from .inputs import CloudIn, RangeIn, ScanIn
@@ -106,7 +106,7 @@ class Sensing:
         self.points: dict[str, FloatArray] = {}  # latest thinned world points per stream
         self.ring_echoes: FloatArray = np.zeros((0, 2))  # the latest sweep's, world [m]
         self.ring_monitor = RingMonitor(params.watchdog, params.sonar)
-        self.clock = np.array([-np.inf, -np.inf, -np.inf])  # [2]: the ring last vouched [s]
+        self.clock = new_clock(-np.inf, -np.inf, -np.inf)  # echo_s: the ring last vouched
         self.empty_sweeps = 0
         self.version = 0  # bumped by every delivery: the monitor's obstacles are rebuilt
 
@@ -219,9 +219,9 @@ class Sensing:
         """Whether the ring has not vouched for the space ahead within ``silent_ring_s``
         while an echo was due (:class:`~mpcteleop.sim.watchdog.RingMonitor`)."""
         limit = self.params.watchdog.silent_ring_s
-        if limit is None or not math.isfinite(self.clock[2]):
+        if limit is None or not math.isfinite(self.clock.echo_s[0]):
             return False
-        return now_s - float(self.clock[2]) > limit + 1e-12
+        return now_s - float(self.clock.echo_s[0]) > limit + 1e-12
 
     def extra_points(self) -> FloatArray:
         """(P, 2) the latest points of every stream but the ring [m]."""

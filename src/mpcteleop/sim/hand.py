@@ -70,8 +70,8 @@ class PathMemory(NamedTuple):
     stalled : (1,) how long the robot has been held still [s]
     last_seen : (2,) where it saw the robot at the last plan [m] (NaN before the first)
     target : (3,) the handle pose it aims at [m, m, rad] (NaN before the first plan)
-    counts : (2,) int: poses pushed into the delay line, ticks driven (re-plan every
-        ``period`` of them)
+    pushes : (1,) int: poses pushed into the delay line
+    driven : (1,) int: ticks driven (it re-plans every ``period`` of them)
     """
 
     delay: FloatArray
@@ -79,7 +79,8 @@ class PathMemory(NamedTuple):
     stalled: FloatArray
     last_seen: FloatArray
     target: FloatArray
-    counts: np.ndarray
+    pushes: np.ndarray
+    driven: np.ndarray
 
 
 class PathPlan(NamedTuple):
@@ -110,7 +111,8 @@ def path_memory(delay_ticks: int) -> PathMemory:
         stalled=np.zeros(1),
         last_seen=np.full(2, np.nan),
         target=np.full(3, np.nan),
-        counts=np.zeros(2, dtype=np.int64),
+        pushes=np.zeros(1, dtype=np.int64),
+        driven=np.zeros(1, dtype=np.int64),
     )
 
 
@@ -225,9 +227,9 @@ def delay_push(memory: PathMemory, x: FloatArray) -> FloatArray:
     comes out (see :class:`PathMemory`)."""
     ring = memory.delay
     size = ring.shape[0]
-    m = memory.counts[0]
+    m = memory.pushes[0]
     ring[m % size] = x
-    memory.counts[0] = m + 1
+    memory.pushes[0] = m + 1
     seen: FloatArray = ring[max(0, m - (size - 1)) % size].copy()
     return seen
 
@@ -242,9 +244,9 @@ def path_force(
     pulls toward the aim. Returns the force (3,) [N, N, N m]."""
     plan = law.plan
     memory = plan.memory
-    if replan or math.isnan(memory.target[0]) or memory.counts[1] % plan.period == 0:
+    if replan or math.isnan(memory.target[0]) or memory.driven[0] % plan.period == 0:
         _plan(plan, seen)
-    memory.counts[1] += 1
+    memory.driven[0] += 1
     out = np.empty(3)
     hand_force(law.stiffness, law.damping, law.limit, memory.target, x_h, xd_h, out)
     return out

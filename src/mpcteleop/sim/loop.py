@@ -63,7 +63,7 @@ from .operators import LawOperator, Operator, OperatorView
 from .record import Recorder, assemble, pad_prediction
 from .snapshot import Snapshot
 from .trace import Trace
-from .watchdog import Hold, RingMonitor, Watchdog, WatchdogState
+from .watchdog import Hold, RingMonitor, Watchdog, WatchdogState, new_clock
 from .world import World
 
 __all__ = ["RunInfo", "Simulation", "run"]
@@ -147,7 +147,7 @@ class Simulation:
             offset=m_state.offset.copy(),
             filt=np.zeros((3, 3)),
             hand=np.zeros(3),
-            clock=np.array([-np.inf, 0.0, 0.0]),  # last good hand sample, sweep, echo [s]
+            clock=new_clock(hand_s=-np.inf, sweep_s=0.0, echo_s=0.0),
             counts=np.zeros(5, dtype=np.int64),
         )
         self._s_state = self._ring.initial_state()
@@ -257,7 +257,7 @@ class Simulation:
             if np.isnan(ranges[sweep.fired]).all():
                 self._empty_sweeps += 1  # every reading lost: no more sensing than no sweep
             else:
-                self._plant.clock[1] = t  # readings arrived: sensing is fresh
+                self._plant.clock.sweep_s[0] = t  # readings arrived: sensing is fresh
             self._ring_monitor.sweep(t, x_s, ranges, sweep.fired, self._plant.clock)
             rec.sonar_t.append(t)
             rec.sonar_range.append(ranges)
@@ -531,7 +531,7 @@ class _PlantWarmUp:
 
     def warmup(self) -> None:
         sim = self.sim
-        scratch = pl.PlantState(*(np.copy(f) for f in sim._plant))
+        scratch = pl.copy_state(sim._plant)
         record = sim._rec.arrays
         rows = pl.TickRows(
             *(np.zeros((2, *record[k].shape[1:]), record[k].dtype) for k in pl.TickRows._fields)

@@ -26,12 +26,12 @@ from ..avoidance.monitor import MonitorLimits, MonitorState, limit_speed, monito
 from ..geometry import FloatArray
 from ..master import Master, handle_tick
 from ..params import SystemParams
-from ..robot import Robot, drive_tick
-from ..teleop import Gains, TeleopController, controller_tick
+from ..robot import Robot, RobotLimits, drive_tick, new_motion
+from ..teleop import Gains, TeleopController, controller_tick, new_output
 from .hand import LAW_GIVEN, LAW_INDEXING, HandLaw, law_force
-from .watchdog import Hold, guard_hand
+from .watchdog import Clock, Hold, guard_hand
 
-__all__ = ["PlantParams", "PlantState", "TickRows", "plant_params", "run_ticks"]
+__all__ = ["PlantParams", "PlantState", "TickRows", "copy_state", "plant_params", "run_ticks"]
 
 # Rows of PlantState.counts.
 IN_CONTACT, CLUTCH, REJECTED_HAND, SILENT_TICKS, CONTACTS = range(5)
@@ -47,8 +47,9 @@ class PlantState(NamedTuple):
     offset : (3,) indexing offset: the controller sees ``handle + offset``
         (:mod:`~mpcteleop.master`)
     filt : (3, 3) the controller's filter states (3.15)
-    hand : (3,) the last hand sample the guard accepted; clock : (3,) its time, the time
-        of the last sonar sweep and that of the last sweep that held an echo [s]
+    hand : (3,) the last hand sample the guard accepted; clock : its time, the time of the
+        last sonar sweep and that of the last sweep that vouched for the space ahead
+        (:class:`~.watchdog.Clock`)
     counts : (5,) int: in contact, clutch held, rejected hand samples, silent ticks, contact
         onsets (the rows named by this module's constants)
     """
@@ -61,8 +62,14 @@ class PlantState(NamedTuple):
     offset: FloatArray
     filt: FloatArray
     hand: FloatArray
-    clock: FloatArray
+    clock: Clock
     counts: np.ndarray
+
+
+def copy_state(s: PlantState) -> PlantState:
+    """A copy of ``s`` that shares no array with it (a scratch state for the warm-up)."""
+    fields = {name: np.copy(v) for name, v in s._asdict().items() if name != "clock"}
+    return PlantState(**fields, clock=Clock(*(np.copy(c) for c in s.clock)))
 
 
 class PlantParams(NamedTuple):
@@ -80,7 +87,7 @@ class PlantParams(NamedTuple):
     workspace: FloatArray  # (3,) handle half-range
     decay: float  # the handle's velocity loop over one tick
     centring_rate: float  # the handle's return to the centre while indexing [1/s]
-    limits: FloatArray  # (4,) robot max speed, turn rate, accelerations
+    limits: RobotLimits  # the robot's speed, turn rate and their accelerations
     radius: float  # robot footprint [m]
     hand_max: FloatArray  # (3,) the guard's plausible hand force
     hand_timeout_s: float  # the guard's hold of the last good sample
@@ -191,10 +198,10 @@ def run_ticks(
     let go the clutch (:func:`_law_ends`), so that the loop's operator does that tick.
     """
     filt_new = np.empty((3, 3))
-    out = np.empty(8)
+    out = new_output()
     handle_new, rate_new = np.empty(3), np.empty(3)
-    drive = np.empty(6)
-    zero3 = np.zeros(3)
+    drive = new_motion()
+    zero3: FloatArray = np.zeros(3)
     g = p.gains
     for k in range(count):
         if k > 0 and law.kind != LAW_GIVEN and _law_ends(law, s.handle):
@@ -216,9 +223,13 @@ def run_ticks(
             p.hand_timeout_s,
         )
         held = hold
-        if p.needs_sensing and t - s.clock[1] > p.sonar_timeout_s + 1e-12:
+        if p.needs_sensing and t - s.clock.sweep_s[0] > p.sonar_timeout_s + 1e-12:
             held = _HOLD_STALE
-        elif p.needs_sensing and held == _HOLD_NONE and t - s.clock[2] > p.silent_ring_s + 1e-12:
+        elif (
+            p.needs_sensing
+            and held == _HOLD_NONE
+            and t - s.clock.echo_s[0] > p.silent_ring_s + 1e-12
+        ):
             held = _HOLD_SILENT
 
         # 4. teleoperate
@@ -237,9 +248,9 @@ def run_ticks(
                 c_d, filt_new, out,
             )  # fmt: skip
             s.filt[:, :] = filt_new
-            xd_m_des = out[0:3]
-            v_des, w_des = out[3], out[4]
-            f_c = out[5:8]
+            xd_m_des = out.xd_m_des
+            v_des, w_des = out.qd_s_des[0], out.qd_s_des[1]
+            f_c = out.f_c
         s.counts[CLUTCH] = clutch
         if held == _HOLD_SILENT:
             v_des = 0.0  # the robot's own loop brakes; it may still turn in place
@@ -260,8 +271,8 @@ def run_ticks(
             s.pose, s.speeds[0], s.speeds[1], v_des, w_des, p.limits, p.radius, walls, p.dt,
             drive,
         )  # fmt: skip
-        s.pose[:] = drive[0:3]
-        s.xd[:] = drive[3:6]
+        s.pose[:] = drive.pose
+        s.xd[:] = drive.xd
         s.speeds[0], s.speeds[1] = v, w
         s.counts[IN_CONTACT] = contact
         if contact and not was_in_contact:

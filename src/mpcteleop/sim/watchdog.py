@@ -46,7 +46,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -55,7 +55,16 @@ from ..geometry import FloatArray, wrap_angle
 from ..params import SonarParams, WatchdogParams
 from ..sonar import transducer_poses, world_points
 
-__all__ = ["HOLD_NAMES", "Hold", "RingMonitor", "Watchdog", "WatchdogState", "guard_hand"]
+__all__ = [
+    "HOLD_NAMES",
+    "Clock",
+    "Hold",
+    "RingMonitor",
+    "Watchdog",
+    "WatchdogState",
+    "guard_hand",
+    "new_clock",
+]
 
 
 class Hold:
@@ -75,6 +84,25 @@ HOLD_NAMES: dict[int, str] = {
 }
 
 
+class Clock(NamedTuple):
+    """The times the guards judge freshness by, each a (1,) array updated in place [s].
+
+    hand_s : the last hand sample the guard accepted (:func:`guard_hand`)
+    sweep_s : the last sonar sweep whose readings arrived (the stale-sonar hold)
+    echo_s : the last sweep that vouched for the space ahead: an echo, or a silence where
+        none was due (:meth:`RingMonitor.sweep`; the silent-ring hold)
+    """
+
+    hand_s: FloatArray
+    sweep_s: FloatArray
+    echo_s: FloatArray
+
+
+def new_clock(hand_s: float, sweep_s: float, echo_s: float) -> Clock:
+    """A :class:`Clock` at these times [s] (``-inf``: never)."""
+    return Clock(np.array([hand_s]), np.array([sweep_s]), np.array([echo_s]))
+
+
 @dataclass(slots=True)
 class WatchdogState:
     """What the watchdog remembers of the commands (the hand guard's state lives with the
@@ -89,7 +117,7 @@ def guard_hand(
     missing: bool,
     t_s: float,
     hand: FloatArray,
-    clock: FloatArray,
+    clock: Clock,
     counts: np.ndarray,
     hand_max: FloatArray,
     timeout_s: float,
@@ -98,7 +126,7 @@ def guard_hand(
     when ``missing``).
 
     A sample that is finite and within ``hand_max`` is accepted: it becomes ``hand`` (3,),
-    the last good sample, at time ``clock[0]``. Otherwise (counted in ``counts[0]``, or
+    the last good sample, at time ``clock.hand_s``. Otherwise (counted in ``counts[0]``, or
     ``counts[1]`` when missing) the last good sample holds for ``timeout_s``, then the force
     is zero. A NaN fails every comparison, so it is rejected too.
     """
@@ -109,12 +137,12 @@ def guard_hand(
             and (abs(sample[2]) <= hand_max[2])
         ):
             hand[:] = sample
-            clock[0] = t_s
+            clock.hand_s[0] = t_s
             return sample.copy()
         counts[0] += 1
     else:
         counts[1] += 1
-    if t_s - clock[0] <= timeout_s:
+    if t_s - clock.hand_s[0] <= timeout_s:
         return hand.copy()
     return np.zeros(3)
 
@@ -146,10 +174,10 @@ _MOVED_RAD = math.radians(1.0)
 class RingMonitor:
     """The liveness of the sonar ring, fed every sweep (:meth:`sweep`).
 
-    It keeps the time of the last sweep that vouched for the space ahead (``clock[2]`` of the
-    plant state, which the plant ticks hold the robot on, module notes: an echo, or a
-    silence where none was due) and, with
-    ``suspect_beam_sweeps`` set, counts suspect beams. A beam is *suspect* once it has been
+    It keeps the time of the last sweep that vouched for the space ahead (``echo_s`` of the
+    plant state's :class:`Clock`, which the plant ticks hold the robot on, module notes: an
+    echo, or a silence where none was due) and, with ``suspect_beam_sweeps`` set, counts
+    suspect beams. A beam is *suspect* once it has been
     silent at ``suspect_beam_sweeps`` sweeps at which it should have echoed: the robot had
     moved since the beam last fired (a new view, not the same specular miss again) and an
     echo of another beam from the last 3 sweeps lies inside its cone (half-angle
@@ -184,12 +212,12 @@ class RingMonitor:
         self._last_t = 0.0
 
     def sweep(
-        self, t_s: float, pose: FloatArray, ranges: FloatArray, fired: np.ndarray, clock: FloatArray
+        self, t_s: float, pose: FloatArray, ranges: FloatArray, fired: np.ndarray, clock: Clock
     ) -> None:
         """Take the sweep at ``t_s`` from ``pose`` (3,): ``ranges`` (N,) [m] of the
         transducers ``fired`` (N,), +inf for no echo and NaN for no reading (REP 117).
 
-        An echo sets ``clock[2]`` to ``t_s``; with ``silent_ring_s`` set, so does a silent
+        An echo sets ``clock.echo_s`` to ``t_s``; with ``silent_ring_s`` set, so does a silent
         sweep (readings that report no echo) of which no echo was due: none of the echoes of
         the last 3 sweeps that held any lies in the cone of a beam within reach
         (:meth:`_due`). Readings that did not arrive vouch for nothing.
@@ -198,14 +226,14 @@ class RingMonitor:
         reported = bool(np.any(np.isinf(ranges) & np.asarray(fired, dtype=bool)))
         if not (self._silent_rule or self.needed is not None):
             if echo.any():
-                clock[2] = t_s
+                clock.echo_s[0] = t_s
             return
         points = world_points(pose, ranges, self._units, "sensor")
         if echo.any():
-            clock[2] = t_s
+            clock.echo_s[0] = t_s
             self._heard.append(points[echo])
         elif self._silent_rule and reported and not self._due(pose):
-            clock[2] = t_s  # the silence of free space
+            clock.echo_s[0] = t_s  # the silence of free space
         if self.needed is None:
             return
         self._last_t = t_s
