@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -174,7 +175,7 @@ def test_infeasible_problem_gives_bounded_command(kind: str) -> None:
 
 def test_assistance_protocol_and_free_space() -> None:
     """Names, the free-space answer (INACTIVE, E14), warm start (E19), reset, predictions."""
-    pts, segs = MpcAssistance(PARAMS, "points"), MpcAssistance((PARAMS.mpc, PARAMS.teleop))
+    pts, segs = MpcAssistance(PARAMS, "points"), MpcAssistance(PARAMS)
     assert (pts.name, pts.obstacles, segs.name, segs.obstacles) == (
         "mpc-points", "points", "mpc-lines", "segments",
     )  # fmt: skip
@@ -196,7 +197,7 @@ def test_non_isotropic_model_solves() -> None:
     along the heading at the steady-state speed of (4.4)."""
     teleop = TeleopParams(admittance=(0.1, 0.12, 10.0), omega=(0.2, 0.25, 0.2))
     mpc = MpcParams()
-    assist = MpcAssistance((mpc, teleop), "points")
+    assist = MpcAssistance(replace(PARAMS, teleop=teleop, mpc=mpc), "points")
     assert not assist.model.isotropic
     th, push, v0 = 0.7, 3.0, 0.3
     h, a = np.array([math.cos(th), math.sin(th), 0.0]), np.asarray(teleop.admittance)
@@ -291,11 +292,11 @@ def test_bench_function_reports_per_solver_and_set(
     # The same problems walked by each solver, warm-started from its own plans (E19).
     objs, ok, col, hard = {}, {}, {}, {}
     for solver in ("sqp", "slsqp"):
-        assist = MpcAssistance((rec.params.mpc, rec.params.teleop), "segments", solver)
+        assist = MpcAssistance(rec.params, "segments", solver)
         rows = []
         for obs in rec.observations:
             good = assist.step(obs).status in (Status.OK, Status.INACTIVE)
-            pr = mp.build_problem(obs, assist.model, assist.mpc, "segments")
+            pr = mp.build_problem(assist.observe(obs), assist.model, assist.mpc, "segments")
             z = assist.plan if assist.plan is not None else np.zeros(2 * pr.k)
             rows.append((mp.objective(pr, z, 1e-4, 1e-6), good, *mp.violations(pr, z)))
         objs[solver], ok[solver], col[solver], hard[solver] = map(np.array, zip(*rows, strict=True))

@@ -55,8 +55,15 @@ def _sensor_placement(p: SystemParams) -> SystemParams:
     return replace(p, sonar=replace(p.sonar, mode="sensor"))
 
 
+def _default_radius_m(p: SystemParams) -> float:
+    """The collision radius r of ``default`` [m]: the footprint plus the margin. The
+    assistances take r from :class:`~mpcteleop.avoidance.base.Envelope`; under ``default``
+    that is this value (r is at least the footprint in sensor placement)."""
+    return p.robot.radius_m + DEFAULT_MARGIN_M
+
+
 def _footprint_radius(p: SystemParams) -> SystemParams:
-    return replace(p, mpc=replace(p.mpc, radius_m=p.robot.radius_m + DEFAULT_MARGIN_M))
+    return replace(p, mpc=replace(p.mpc, radius_m=_default_radius_m(p)))
 
 
 def _unseen_occupied(p: SystemParams) -> SystemParams:
@@ -97,7 +104,9 @@ NEAR_ECHO_EXPLAINED_M = 0.05  # an echo on its wall lies within 5 cm of it (sens
 def _near_echoes(p: SystemParams) -> SystemParams:
     # Reach: the robot's own collision radius plus one model step at its top speed, so an
     # obstacle joins the problem at least one step T_s before the plan must hold it off.
-    reach = p.robot.radius_m + DEFAULT_MARGIN_M + p.robot.max_speed_m_s * p.mpc.step_s
+    # The default's radius, not the envelope of p: each lever's ablation resets its own
+    # fields only (tests/test_presets.py), so this reach does not follow footprint-radius.
+    reach = _default_radius_m(p) + p.robot.max_speed_m_s * p.mpc.step_s
     mapper = replace(
         p.mapper,
         echo_points=True,

@@ -17,6 +17,8 @@ import numpy as np
 
 from ..geometry import FloatArray
 from ..params import SystemParams
+from ..sonar import transducer_poses
+from .mpc.unseen import field_of_view_half_rad
 
 __all__ = [
     "STATUS_NAMES",
@@ -154,22 +156,34 @@ def placement_radius_m(params: SystemParams) -> float:
 class Envelope:
     """What every assistance keeps to, derived from the system, not tuned per method.
 
+    The one place the collision radius and the field of view are derived from the
+    parameters: the MPC (:class:`~.mpc.assistance.MpcAssistance`), the baselines and the
+    solver benchmark (:mod:`mpcteleop.bench.solver`) all take them from here.
+
     Attributes
     ----------
     radius_m : collision radius about the robot centre [m] (:func:`collision_radius_m`)
+    fov_half_rad : half-angle of the sonar ring's field of view about the heading [rad]
+        (:func:`~.mpc.unseen.field_of_view_half_rad`: every transducer heading +- half the
+        beam width); beyond it lies the unseen sector (E21)
     max_command_m_s : bound on the planar |c_d| [m/s]: the master's force limit through a,
         by (3.24), ``a_x * master.force_limit[0]`` (2 m/s for 20 N), the largest command
         whose felt force the device can render along the heading
     """
 
     radius_m: float
+    fov_half_rad: float
     max_command_m_s: float
 
     @classmethod
     def of(cls, params: SystemParams) -> Envelope:
         """The envelope of ``params``."""
+        sonar = params.sonar
         return cls(
             radius_m=collision_radius_m(params),
+            fov_half_rad=field_of_view_half_rad(
+                transducer_poses(sonar.units), math.radians(sonar.beam_width_deg)
+            ),
             max_command_m_s=float(params.teleop.admittance[0] * params.master.force_limit[0]),
         )
 

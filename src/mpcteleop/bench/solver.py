@@ -13,6 +13,12 @@ settings for every solver), cost gap and worst violations against the last solve
 named, and the speed-up over it; the same against each reference that ran (``slsqp``,
 scipy's SLSQP on the project's kernels, and ``ipopt``, CasADi's IPOPT on the problem written
 again symbolically); and the machine load and speed around each solver's run.
+
+Every solver runs inside the loop's assistance built from the same
+:class:`~mpcteleop.params.SystemParams` (:class:`BenchAssistance`): its collision radius and
+field of view are the system's :class:`~mpcteleop.avoidance.base.Envelope`, so the problems
+are the loop's, the unseen arc (E21, E30) included when ``mpc.unseen`` is ``occupied``, and
+each plan is judged on the very problem it was solved for.
 """
 
 from __future__ import annotations
@@ -29,12 +35,21 @@ import numpy as np
 
 from ..avoidance.base import Observation, Status
 from ..avoidance.mpc.assistance import MpcAssistance
-from ..avoidance.mpc.model import build_model, rollout
-from ..avoidance.mpc.problem import build_problem, objective, violations
+from ..avoidance.mpc.model import rollout
+from ..avoidance.mpc.problem import MpcProblem, objective, violations
+from ..avoidance.mpc.sqp import SolveResult
 from ..geometry import FloatArray, point_segment_distance, ray_cast, world_to_robot
 from ..params import SystemParams
 
-__all__ = ["JUDGED_AT", "REFERENCES", "SETS", "cpu_probe_ms", "make_episodes", "run_solver_bench"]
+__all__ = [
+    "JUDGED_AT",
+    "REFERENCES",
+    "SETS",
+    "BenchAssistance",
+    "cpu_probe_ms",
+    "make_episodes",
+    "run_solver_bench",
+]
 
 SETS: dict[str, tuple[Literal["points", "segments"], int]] = {
     "seg10": ("segments", 10),
@@ -46,6 +61,18 @@ REFERENCES = ("slsqp", "ipopt")  # the reference solvers, each compared with whe
 JUDGED_AT = (1e-4, 1e-6)  # collision [m] and hard tolerances of every plan's objective
 _SONAR_DEG = np.array([90.0, 50.0, 30.0, 10.0, -10.0, -30.0, -50.0, -90.0])
 Episode = list[Observation]
+
+
+class BenchAssistance(MpcAssistance):
+    """The loop's MPC assistance, keeping the problem of its last solve (:attr:`solved`),
+    on which the benchmark judges the plan."""
+
+    solved: MpcProblem | None = None
+
+    def solve(self, problem: MpcProblem, starts: FloatArray) -> SolveResult:
+        """Solve as the assistance does, keeping ``problem``."""
+        self.solved = problem
+        return super().solve(problem, starts)
 
 
 def _room(rng: np.random.Generator, n_segments: int) -> tuple[FloatArray, FloatArray]:
@@ -96,10 +123,10 @@ def make_episodes(
 ) -> list[Episode]:
     """Synthetic closed-loop episodes near walls (see the module notes)."""
     p = params or SystemParams()
-    mpc, teleop = p.mpc, p.teleop
+    mpc = p.mpc
     rng = np.random.default_rng(seed)
-    model = build_model(teleop, mpc.step_s)
-    driver = MpcAssistance((mpc, teleop), kind, settings=p.solver, warmup=False)
+    driver = BenchAssistance(p, kind, warmup=False)
+    model = driver.model
     episodes: list[Episode] = []
     for _ in range(n_episodes):
         segs, _d = _room(rng, n_segments)
@@ -131,10 +158,10 @@ def make_episodes(
             episode.append(obs)
             cmd = driver.step(obs)
             z = np.zeros(2 * mpc.horizon_steps)
-            prob = build_problem(obs, model, mpc, kind)
+            x0 = x.copy()  # [X_s; X_s_dot], the problem's x0
             z[:2] = np.linalg.lstsq(model.arrays.cd_map, _body(cmd.c_d, x[2]), rcond=None)[0]
             f_now = np.tile(force[-1], (mpc.horizon_steps, 1))
-            x = rollout(model, prob.x0, f_now, z, with_jacobian=False).states[1]
+            x = rollout(model, x0, f_now, z, with_jacobian=False).states[1]
         episodes.append(episode)
     return episodes
 
@@ -160,22 +187,28 @@ def _run(
     settings = replace(p.solver, max_iter=int(cap)) if cap else p.solver
     if name == "sqp-all":
         name, settings = "sqp", replace(settings, multi_start=True)
-    assist = MpcAssistance((mpc, p.teleop), kind, name, settings=settings)
+    assist = BenchAssistance(p, kind, name, settings=settings)
     for episode in episodes:  # IPOPT: build every graph first, as a CasADi user would
         for obs in episode:
             assist.prepare(obs)
-    times, status, objs, col, hard = [], [], [], [], []
+    times: list[float] = []
+    status: list[int] = []
+    objs: list[float] = []
+    col: list[float] = []
+    hard: list[float] = []
     gc.disable()
     try:
         for episode in episodes:
             assist.reset()
             for obs in episode:
+                assist.solved = None
                 t0 = time.perf_counter()
                 cmd = assist.step(obs)
                 times.append((time.perf_counter() - t0) * 1e3)
                 status.append(cmd.status)
-                plan = assist.plan
-                prob = build_problem(obs, assist.model, mpc, kind)
+                plan, prob = assist.plan, assist.solved
+                if prob is None:  # every step solves: not reached
+                    raise RuntimeError(f"{solver}: a step returned without solving")
                 z = plan if plan is not None else np.zeros(2 * mpc.horizon_steps)
                 objs.append(objective(prob, z, *JUDGED_AT))
                 c, h = violations(prob, z)

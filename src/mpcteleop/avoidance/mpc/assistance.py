@@ -32,15 +32,14 @@ from typing import Literal
 import numpy as np
 
 from ...geometry import FloatArray
-from ...params import MpcParams, SystemParams, TeleopParams
-from ...sonar import transducer_poses
+from ...params import SystemParams
 from ..base import (
     STATUS_NAMES,
     AssistCommand,
+    Envelope,
     Observation,
     ObstacleModel,
     Status,
-    collision_radius_m,
 )
 from .forecast import history_needed_s
 from .ipopt_reference import IpoptReference
@@ -58,7 +57,7 @@ from .problem import (
 )
 from .reference import solve_slsqp
 from .sqp import SolveResult, SqpSettings, solve_sqp
-from .unseen import field_of_view_half_rad, place, unseen_template
+from .unseen import place, unseen_template
 
 __all__ = ["APPROACH_TOL_M", "SOLVERS", "MpcAssistance", "closes_on"]
 
@@ -95,7 +94,8 @@ class MpcAssistance:
 
     Parameters
     ----------
-    params : a SystemParams, or the pair (MpcParams, TeleopParams)
+    params : the system; the collision radius r and the sonar ring's field of view (the
+        unseen sector beyond it, E21) are its :class:`~..base.Envelope`'s
     obstacles : 'points' (name ``mpc-points``) or 'segments' (name ``mpc-lines``)
     solver : 'sqp' (production, :func:`.sqp.solve_sqp`), or a reference: 'slsqp'
         (:func:`.reference.solve_slsqp`) or 'ipopt' (:class:`.ipopt_reference.IpoptReference`,
@@ -109,7 +109,7 @@ class MpcAssistance:
 
     def __init__(
         self,
-        params: SystemParams | tuple[MpcParams, TeleopParams],
+        params: SystemParams,
         obstacles: str = "segments",
         solver: str = "sqp",
         *,
@@ -117,15 +117,9 @@ class MpcAssistance:
         deadline_s: float | None = None,
         warmup: bool = True,
     ) -> None:
-        if isinstance(params, SystemParams):
-            mpc, teleop = replace(params.mpc, radius_m=collision_radius_m(params)), params.teleop
-            fov = field_of_view_half_rad(
-                transducer_poses(params.sonar.units), math.radians(params.sonar.beam_width_deg)
-            )
-            settings = settings or params.solver
-        else:
-            mpc, teleop = params
-            fov = math.pi  # no sonar ring given: nothing is known to be unseen
+        self.envelope = envelope = Envelope.of(params)  # r and the field of view
+        mpc, teleop = replace(params.mpc, radius_m=envelope.radius_m), params.teleop
+        fov = envelope.fov_half_rad
         if obstacles not in ("points", "segments"):
             raise ValueError(f"obstacles must be 'points' or 'segments', got {obstacles!r}")
         if solver not in SOLVERS:
@@ -136,7 +130,7 @@ class MpcAssistance:
         )
         self.obstacles: ObstacleModel = self._kind
         self.mpc, self.teleop, self.solver = mpc, teleop, solver
-        self.settings = settings or SqpSettings()
+        self.settings = settings or params.solver
         st = self.settings  # the references classify their plans at the same tolerances
         self._ipopt = (
             IpoptReference(feas_tol_m=st.feas_tol_m, hard_tol=st.hard_tol)
