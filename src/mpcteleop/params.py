@@ -381,7 +381,11 @@ class MpcParams:
     (collision slack) is braked instead when its first move heads toward the 'nearest'
     obstacle if the robot is within r of it, or closes on 'any' obstacle the robot is
     within r of and ends deeper than ``soft_band_m`` inside r [m] (the band lets a robot
-    inside r work its way out; unused under 'nearest').
+    inside r work its way out; unused under 'nearest'). ``infeasible``: what a SOFT solve
+    (an infeasible problem, E16) applies: 'slack', the l1 slack plan as it is; 'floor'
+    (E33), the plan of the same problem solved again with each obstacle held, step by step,
+    at the distance that plan or the brake keeps, whichever is nearer (both then meet it):
+    the cost (4.21), not sub-millimetre slack, picks among the plans no worse than those.
     """
 
     horizon_steps: int = 5
@@ -404,6 +408,7 @@ class MpcParams:
     fallback: Literal["brake", "plan"] = "brake"
     soft_guard: Literal["nearest", "any"] = "nearest"
     soft_band_m: float = 0.025
+    infeasible: Literal["slack", "floor"] = "slack"
 
     def __post_init__(self) -> None:
         n = self.horizon_steps
@@ -439,6 +444,7 @@ class MpcParams:
         _choice("fallback", self.fallback, ("brake", "plan"))
         _choice("soft_guard", self.soft_guard, ("nearest", "any"))
         _non_negative("soft_band_m", self.soft_band_m)
+        _choice("infeasible", self.infeasible, ("slack", "floor"))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -510,6 +516,10 @@ class SolverParams:
     multi_start : run the SQP from every candidate start and keep the end of lowest merit,
         instead of descending from the start of lowest merit (the brake, mostly, whose
         basin is often not the best one); as many solves per step as there are starts
+    soft_multi_start : the same, only when the descent from the start of lowest merit ends
+        SOFT (collision slack left): an infeasible problem has a basin on each side of the
+        obstacle, and which one the single descent finds follows which start happens to
+        have the lower merit, so the plan can swap basins from one solve to the next
     """
 
     max_iter: int = 10
@@ -524,10 +534,13 @@ class SolverParams:
     feas_tol_m: float = 1e-4
     hard_tol: float = 1e-6
     multi_start: bool = False
+    soft_multi_start: bool = False
 
     def __post_init__(self) -> None:
-        if not isinstance(self.multi_start, bool):
-            raise ConfigError(f"multi_start must be true or false, got {self.multi_start!r}")
+        for name in ("multi_start", "soft_multi_start"):
+            v = getattr(self, name)
+            if not isinstance(v, bool):
+                raise ConfigError(f"{name} must be true or false, got {v!r}")
         for name in ("max_iter", "n_select", "max_backtrack"):
             v = getattr(self, name)
             if not (isinstance(v, int) and 1 <= v <= 1000):

@@ -62,9 +62,11 @@ def _collision(
     rows: FloatArray, row_step: IntArray, row_obst: IntArray, maxviol: FloatArray,
     with_rows: bool,
 ) -> int:  # fmt: skip
-    """Collision constraints ``r - d(p_i, o_j) <= s_i`` (4.18)/(5.18), E8, for every step.
+    """Collision constraints ``r_ij - d(p_i, o_j) <= s_i`` (4.18)/(5.18), E8, for every step;
+    ``r_ij = pb.radius[i, j]``, r itself unless the obstacle is held at what braking keeps
+    (E33).
 
-    maxviol : (k,) ``max_j (r - d)`` over the obstacles nearer than ``r + sel_extra`` (the
+    maxviol : (k,) ``max_j (r_ij - d)`` over the obstacles nearer than ``r + sel_extra`` (the
     exact check; -inf if none: obstacles are sorted by their distance d0 to the start, and
     ``d >= d0 - |p_i - p_0|`` stops the scan; not for the thesis blend). With ``with_rows``
     the n_sel (>= 1) nearest obstacles within ``r + sel_extra`` of each step's position give
@@ -74,6 +76,7 @@ def _collision(
     obst, prm, d0 = pb.obstacles, pb.prm, pb.obstacle_d0
     states, jac = ws.states, ws.jac
     radius, thesis, segments, sharp = prm.radius_m, prm.thesis_distance, prm.segments, prm.sharpness
+    rad = pb.radius  # each at most r: the scan's stopping bound below still holds
     k, nz = states.shape[0] - 1, jac.shape[2]
     n = 0
     best_d, best_x, best_y = np.empty(n_sel), np.empty(n_sel), np.empty(n_sel)
@@ -87,7 +90,7 @@ def _collision(
             if not thesis and d0[j] - moved > radius + max(sel_extra, 0.0):
                 break  # sorted by d0 and d >= d0 - moved: no nearer obstacle follows
             d, gx, gy = _distance(px, py, obst[j], segments, thesis, sharp)
-            maxviol[i] = max(maxviol[i], radius - d)
+            maxviol[i] = max(maxviol[i], rad[i, j] - d)
             if not with_rows or d > radius + sel_extra or (cnt == n_sel and d >= best_d[cnt - 1]):
                 continue
             pos = min(cnt, n_sel - 1)  # insertion into the sorted buffer of the nearest
@@ -98,7 +101,7 @@ def _collision(
             best_d[pos], best_x[pos], best_y[pos], best_j[pos] = d, gx, gy, j
             cnt = min(cnt + 1, n_sel)
         for c in range(cnt):
-            vals[n] = radius - best_d[c]
+            vals[n] = rad[i, best_j[c]] - best_d[c]
             for q in range(nz):
                 rows[n, q] = -(best_x[c] * jac[i + 1, 0, q] + best_y[c] * jac[i + 1, 1, q])
             row_step[n], row_obst[n] = i, best_j[c]
@@ -107,11 +110,24 @@ def _collision(
 
 
 @jit
+def _step_distances(pb: ProblemArrays, states: FloatArray, out: FloatArray) -> None:
+    """``d(p_i, o_j)`` (k, N) of the predicted positions ``states[1:]`` to every obstacle:
+    the distance of (4.18)/(5.18) (E10, E17), for the floor of E33."""
+    prm = pb.prm
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            out[i, j] = _distance(
+                states[i + 1, 0], states[i + 1, 1], pb.obstacles[j], prm.segments,
+                prm.thesis_distance, prm.sharpness,
+            )[0]  # fmt: skip
+
+
+@jit
 def _collision_rows_at(
     pb: ProblemArrays, ws: Workspace, n_rows: int, row_step: IntArray, row_obst: IntArray,
     out: FloatArray,
 ) -> None:  # fmt: skip
-    """``r - d`` of given (step, obstacle) rows at the prediction in ws (4.18)/(5.18)."""
+    """``r_ij - d`` of given (step, obstacle) rows at the prediction in ws (4.18)/(5.18), E33."""
     obst, prm, states = pb.obstacles, pb.prm, ws.states
     for n in range(n_rows):
         i, j = row_step[n], row_obst[n]
@@ -119,7 +135,7 @@ def _collision_rows_at(
             states[i + 1, 0], states[i + 1, 1], obst[j], prm.segments, prm.thesis_distance,
             prm.sharpness,
         )  # fmt: skip
-        out[n] = prm.radius_m - d
+        out[n] = pb.radius[i, j] - d
 
 
 @jit

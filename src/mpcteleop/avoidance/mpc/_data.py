@@ -100,6 +100,8 @@ class ProblemArrays(NamedTuple):
     prm : the scalars
     f_con : (k, 3) f_hat clipped to F, for (4.13) (E15) [N, N, N m]
     obstacle_d0 : (N,) the obstacles' distances to the start position [m]
+    radius : (k, N) the clearance each step must keep from each obstacle [m]: r of (4.18),
+        or less where the problem holds an obstacle at what braking keeps (E33)
     """
 
     x0: FloatArray
@@ -111,6 +113,7 @@ class ProblemArrays(NamedTuple):
     prm: ProblemScalars
     f_con: FloatArray
     obstacle_d0: FloatArray
+    radius: FloatArray
 
 
 class Workspace(NamedTuple):
@@ -195,6 +198,7 @@ class SqpEnd(NamedTuple):
     collision_violation : the worst ``r - d`` of the plan [m]; hard_violation : its worst
         normalised speed/turn/force violation (4.11)-(4.13)
     finite : the plan and its merit are finite numbers
+    start : the index of the starting plan it descended from (the one of lowest merit)
     """
 
     iterations: int
@@ -206,6 +210,7 @@ class SqpEnd(NamedTuple):
     collision_violation: float
     hard_violation: float
     finite: bool
+    start: int
 
 
 class QpArrays(NamedTuple):

@@ -55,9 +55,9 @@ def graph_key(problem: MpcProblem, capacity: int) -> GraphKey:
 def pack(problem: MpcProblem, capacity: int) -> FloatArray:
     """The parameter vector of a graph of ``capacity`` obstacles for this problem.
 
-    ``[x0 (6), f_hat (k x 3), f_con (k x 3), obstacles (capacity x 2|4), mask (capacity)]``
-    row-major; the obstacles beyond the problem's are placed ``PAD_OFFSET_M`` away from the
-    start and masked out (their rows read ``1 + s_i >= 0``).
+    ``[x0 (6), f_hat (k x 3), f_con (k x 3), obstacles (capacity x 2|4), mask (capacity),
+    radius (k x capacity)]`` row-major; the obstacles beyond the problem's are placed
+    ``PAD_OFFSET_M`` away from the start and masked out (their rows read ``1 + s_i >= 0``).
     """
     cols = 2 if problem.kind == "points" else 4
     n = problem.obstacles.shape[0]
@@ -66,7 +66,10 @@ def pack(problem: MpcProblem, capacity: int) -> FloatArray:
     obst[n:] = np.tile(problem.x0[:2] + PAD_OFFSET_M, cols // 2)
     mask = np.zeros(capacity)
     mask[:n] = 1.0
-    parts = (problem.x0, problem.f_hat.ravel(), problem.f_con.ravel(), obst.ravel(), mask)
+    radius = np.full((problem.k, capacity), problem.prm.radius_m)
+    radius[:, :n] = problem.radius
+    parts = (problem.x0, problem.f_hat.ravel(), problem.f_con.ravel(), obst.ravel(), mask,
+             radius.ravel())  # fmt: skip
     return np.concatenate(parts)
 
 
@@ -214,7 +217,7 @@ def build_graph(ca: Any, problem: MpcProblem, capacity: int, options: dict[str, 
     t0 = time.perf_counter()
     k, n = problem.k, 2 * problem.k
     cols = 2 if problem.kind == "points" else 4
-    radius, rho = problem.prm.radius_m, problem.prm.rho_col
+    rho = problem.prm.rho_col
     thesis, sharp = problem.prm.thesis_distance, problem.prm.sharpness
     z, s = ca.SX.sym("z", n), ca.SX.sym("s", k)
     x0 = ca.SX.sym("x0", 6)
@@ -222,7 +225,8 @@ def build_graph(ca: Any, problem: MpcProblem, capacity: int, options: dict[str, 
     f_con = ca.reshape(ca.SX.sym("f_con", 3 * k), 3, k).T
     obst = ca.reshape(ca.SX.sym("obst", cols * capacity), cols, capacity).T
     mask = ca.SX.sym("mask", capacity)
-    p = ca.vertcat(x0, ca.vec(f_hat.T), ca.vec(f_con.T), ca.vec(obst.T), mask)
+    radius = ca.reshape(ca.SX.sym("radius", k * capacity), capacity, k).T  # row-major (k, cap)
+    p = ca.vertcat(x0, ca.vec(f_hat.T), ca.vec(f_con.T), ca.vec(obst.T), mask, ca.vec(radius.T))
     states, thetas = _predict(ca, problem, z, x0, f_hat)
     tv, rv, F = problem.prm.TV, problem.prm.RV, problem.F
     cost, col_rows, hard_rows = 0.0, [], []
@@ -232,7 +236,7 @@ def build_graph(ca: Any, problem: MpcProblem, capacity: int, options: dict[str, 
         X = states[i + 1]
         for j in range(capacity):
             d = _distance(ca, X[0], X[1], obst[j, :], problem.kind, thesis, sharp)
-            col_rows.append(mask[j] * (d - radius) + (1.0 - mask[j]) + s[i])
+            col_rows.append(mask[j] * (d - radius[i, j]) + (1.0 - mask[j]) + s[i])
         hard_rows.append((X[3] ** 2 + X[4] ** 2) / (tv * tv) - 1.0)
         hard_rows += [X[5] / rv - 1.0, -X[5] / rv - 1.0]
         tot = [(f_con[i, a] + f[a]) / float(F[a]) for a in range(3)]

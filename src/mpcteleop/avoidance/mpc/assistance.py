@@ -42,6 +42,7 @@ from ..base import (
     Status,
     collision_radius_m,
 )
+from .floor import floored
 from .forecast import history_needed_s
 from .ipopt_reference import IpoptReference
 from .model import ClosedLoopModel, build_model
@@ -255,6 +256,8 @@ class MpcAssistance:
         problem = self._problem(obs)
         starts = self.starts(problem, obs.t_s)
         result = self.solve(problem, starts)
+        if result.status == Status.SOFT and self.mpc.infeasible == "floor":
+            result = self._floored(problem, starts, result)
         status, z, states = result.status, result.z, result.states
         late = self.deadline_s is not None and time.perf_counter() - t0 > self.deadline_s
         if late:
@@ -271,6 +274,18 @@ class MpcAssistance:
         self._plan = result.z if kept else None
         self._plan_t = obs.t_s
         return self._command(problem, z, status, states, t0)
+
+    def _floored(
+        self, problem: MpcProblem, starts: FloatArray, soft: SolveResult
+    ) -> SolveResult:
+        """The plan of the problem floored at what the slack plan and the brake keep (E33),
+        from every start and the slack plan; SOFT still, as the problem with r was
+        infeasible. The slack plan stands when the floored solve does not meet its floor."""
+        floor = floored(problem, np.vstack([soft.z, starts[1]]))
+        again = self.solve(floor, np.vstack([soft.z, starts]))
+        if again.status != Status.OK:
+            return soft
+        return replace(again, status=Status.SOFT, iterations=soft.iterations + again.iterations)
 
     def fallback(self, obs: Observation) -> AssistCommand:
         """The command of a step whose solve is reported failed (an injected solver fault):

@@ -99,6 +99,8 @@ class MpcProblem:
     obstacles : (N, 2) points or (N, 4) segments that survived the culling [m], nearest
         to the start first
     obstacle_d0 : (N,) their distances to the start position [m]
+    radius : (k, N) the clearance step i keeps from obstacle j [m]: r (``params.radius_m``)
+        everywhere, unless :func:`held_at_braking` lowered it (E33)
     kind : 'points' or 'segments'
     n_obstacles : number of obstacles before culling
     reach_m : culling radius around the start position [m]
@@ -114,6 +116,7 @@ class MpcProblem:
     f_con: FloatArray
     obstacles: FloatArray
     obstacle_d0: FloatArray
+    radius: FloatArray
     kind: Literal["points", "segments"]
     n_obstacles: int
     reach_m: float
@@ -189,7 +192,8 @@ def build_problem(
     return MpcProblem(
         model=model, params=mpc, x0=x0, f_hat=f_hat,
         f_con=np.minimum(np.maximum(f_hat, c.force_low), c.F), obstacles=culled,
-        obstacle_d0=d0, kind=obstacles, n_obstacles=raw.size // c.columns + n_extra, reach_m=reach,
+        obstacle_d0=d0, radius=np.full((mpc.horizon_steps, d0.size), float(mpc.radius_m)),
+        kind=obstacles, n_obstacles=raw.size // c.columns + n_extra, reach_m=reach,
         prm=c.prm, w=c.w, Q=c.Q, F=c.F,
     )  # fmt: skip
 
@@ -243,7 +247,7 @@ def kernel_arrays(problem: MpcProblem) -> tuple[ModelArrays, ProblemArrays]:
     pb = ProblemArrays(
         x0=problem.x0, f_hat=problem.f_hat, w=problem.w, Q=problem.Q, F=problem.F,
         obstacles=problem.obstacles, prm=problem.prm, f_con=problem.f_con,
-        obstacle_d0=problem.obstacle_d0,
+        obstacle_d0=problem.obstacle_d0, radius=problem.radius,
     )  # fmt: skip
     return problem.model.arrays, pb
 

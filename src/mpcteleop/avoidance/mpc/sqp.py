@@ -187,7 +187,7 @@ def _sqp(
         np.empty((m_max, n)),
     )
     hv_t, cv_t, maxviol, zt = np.empty(nh), np.empty(k * n_sel), np.empty(k), np.empty(n)
-    best = np.inf
+    best, chosen = np.inf, 0
     for c in range(Z0.shape[0]):  # the start of lowest merit
         for p in range(n):
             zt[p] = Z0[c, p] if math.isfinite(Z0[c, p]) else 0.0
@@ -195,7 +195,7 @@ def _sqp(
             fill_general(zt, mdl, pb, ws)
         phi0 = _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0]
         if phi0 < best or c == 0:
-            best = phi0
+            best, chosen = phi0, c
             for p in range(n):
                 z[p] = zt[p]
     n_act, conv, qp_total, it, nc = 0, False, 0, 0, 0
@@ -287,7 +287,7 @@ def _sqp(
     finite = math.isfinite(phi)
     for p in range(n):
         finite = finite and math.isfinite(z[p])
-    return SqpEnd(it, conv, qp_total, nc + k + 1 + nh, phi, cost, col, hard, finite)
+    return SqpEnd(it, conv, qp_total, nc + k + 1 + nh, phi, cost, col, hard, finite, chosen)
 
 
 History = list[tuple[float, float, float, int, int]]
@@ -305,6 +305,28 @@ def plan_status(
     return Status.SOFT if col > feas_tol_m else Status.OK
 
 
+_End = tuple[SqpEnd, FloatArray, FloatArray, FloatArray]  # the end, plan, history, states
+
+
+def _descend(
+    starts: FloatArray, mdl: ModelArrays, pb: ProblemArrays, problem: MpcProblem,
+    cfg: SqpConfig, max_iter: int, spent: list[int],
+) -> _End:  # fmt: skip
+    """One SQP descent from the best of ``starts``; adds its iterations to ``spent``."""
+    z, states = np.empty(2 * problem.k), np.empty((problem.k + 1, 6))
+    hist = np.zeros((max(max_iter, 1), 5))
+    end = _sqp(starts, mdl, pb, problem.model.isotropic, cfg, z, hist, states)
+    spent[0], spent[1] = spent[0] + end.iterations, spent[1] + end.qp_iterations
+    return end, z, hist, states
+
+
+def _better(kept: _End | None, new: _End) -> _End:
+    """The end to keep: a finite one first, then the lower merit."""
+    if kept is None or (new[0].finite, -new[0].merit) > (kept[0].finite, -kept[0].merit):
+        return new
+    return kept
+
+
 def solve_sqp(
     problem: MpcProblem, z0: FloatArray, settings: SqpSettings | None = None,
     history: History | None = None,
@@ -315,7 +337,8 @@ def solve_sqp(
     ----------
     problem : from :func:`.problem.build_problem`
     z0 : (2k,) starting plan, or (c, 2k) candidates: the one of lowest merit is used (with
-        ``settings.multi_start``, each one, and the end of lowest merit kept); not all zero
+        ``settings.multi_start``, each one, and the end of lowest merit kept; with
+        ``settings.soft_multi_start``, each one when that descent ends SOFT); not all zero
         when f_m_hat is not (E19)
     settings : tuning (default :class:`SqpSettings`)
     history : if given, receives per iteration (merit, predicted decrease, step length,
@@ -332,17 +355,18 @@ def solve_sqp(
     n_sel = max(1, min(st.n_select, problem.obstacles.shape[0]))
     cfg = sqp_config(st, n_sel)
     Z0 = np.ascontiguousarray(np.atleast_2d(np.asarray(z0, dtype=float)))
-    groups = [Z0[c : c + 1] for c in range(Z0.shape[0])] if st.multi_start else [Z0]
+    each = [Z0[c : c + 1] for c in range(Z0.shape[0])]
     spent = [0, 0]  # SQP and QP iterations over every start
     kept: tuple[SqpEnd, FloatArray, FloatArray, FloatArray] | None = None
-    for starts in groups:
-        zc, sc = np.empty(2 * problem.k), np.empty((problem.k + 1, 6))
-        hc = np.zeros((max(st.max_iter, 1), 5))
-        res = _sqp(starts, mdl, pb, problem.model.isotropic, cfg, zc, hc, sc)
-        spent[0], spent[1] = spent[0] + res.iterations, spent[1] + res.qp_iterations
-        if kept is None or (res.finite, -res.merit) > (kept[0].finite, -kept[0].merit):
-            kept = (res, zc, hc, sc)  # finite first, then the lower merit
+    for starts in each if st.multi_start else [Z0]:
+        kept = _better(kept, _descend(starts, mdl, pb, problem, cfg, st.max_iter, spent))
     assert kept is not None
+    soft = kept[0].collision_violation > st.feas_tol_m and kept[0].finite
+    if st.soft_multi_start and not st.multi_start and soft:
+        done = kept[0].start
+        for c, starts in enumerate(each):  # the basins of the other starts
+            if c != done:
+                kept = _better(kept, _descend(starts, mdl, pb, problem, cfg, st.max_iter, spent))
     end, z, hist, states = kept
     if history is not None:
         history.extend((h[0], h[1], h[2], int(h[3]), int(h[4])) for h in hist[: end.iterations])
