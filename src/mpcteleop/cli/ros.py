@@ -1,15 +1,19 @@
 """``mpcteleop export`` and ``mpcteleop replay``: runs as ROS bags, robot bags through the MPC.
 
-``mpcteleop export RUN_DIR OUT [--format rosbag2-mcap|rosbag2-sqlite3|ros1] [--force]``
-writes the run at RUN_DIR (a ``simulate --out`` folder) as a bag: OUT is the bag folder for
-rosbag2 and the file for ROS 1 (:mod:`mpcteleop.ros.trace_export` lists the topics).
+``mpcteleop export RUN_DIR OUT [--format rosbag2-mcap|rosbag2-sqlite3|ros1]
+[--stamp-origin epoch|zero] [--force]`` writes the run at RUN_DIR (a ``simulate --out``
+folder) as a bag: OUT is the bag folder for rosbag2 and the file for ROS 1
+(:mod:`mpcteleop.ros.trace_export` lists the topics). Stamps start at a fixed date of the
+run's seed (``epoch``, the default: 2024-01-01T00:00:00Z + seed s) or at 0 (``zero``).
 
 ``mpcteleop replay BAG [--assist A] [--preset P] [--params F] [--sonar-topic T]
-[--pose-topic T] [--force-topic T] [--out DIR] [--force]`` runs the mapper and the
-assistance open loop over a recorded bag (:mod:`mpcteleop.ros.replay`). Without
-``--force-topic`` the operator's intent is derived from ``/RosAria/cmd_vel``, and the
-command says so. Exit status 0, 2 for bad input (a missing topic, a wrong type, stamps
-that go back, a truncated bag: the message names the topic or the offset).
+[--pose-topic T] [--force-topic T] [--cmd-topic T] [--clutch-topic T] [--out DIR] [--force]``
+runs the mapper and the assistance open loop over a recorded bag
+(:mod:`mpcteleop.ros.replay`). Without ``--force-topic`` the hand force is the recorded
+``/haptic/operator_wrench`` when the bag has it, else the operator's intent is derived from
+``/RosAria/cmd_vel``; the command and ``replay.json`` say which. Exit status 0, 2 for bad
+input (a missing topic, a wrong type, stamps or bag times that go back, a truncated bag:
+the message names the bag, the topic, the message index or the offset).
 
 The ``ros`` extra (``pip install mpcteleop[ros]``) provides rosbags, mcap and foxglove-sdk.
 """
@@ -27,6 +31,11 @@ from .args import add_force_option, add_params_options, params_from_args
 __all__ = ["add_export_parser", "add_replay_parser", "add_ros_option", "ros_imports"]
 
 _FORMATS = ("rosbag2-mcap", "rosbag2-sqlite3", "ros1")
+_ORIGINS = ("epoch", "zero")  # ros.topics.STAMP_ORIGINS (not imported: rosbags may be absent)
+_ORIGIN_HELP = (
+    "stamps from a fixed date of the run's seed, 2024-01-01T00:00:00Z + seed s (epoch, the "
+    "default; ROS reads a zero stamp as unset), or from 0 (zero)"
+)
 
 
 def ros_imports(*modules: str) -> None:
@@ -46,8 +55,11 @@ def _export(args: argparse.Namespace) -> int:
     from ..sim.trace import Trace
 
     trace = Trace.load(args.run_dir)
-    count = export_trace(trace, args.out, args.format, force=args.force, option="OUT")
-    print(f"wrote {args.out} ({args.format}, {count} messages)")
+    count = export_trace(
+        trace, args.out, args.format, force=args.force, option="OUT",
+        stamp_origin=args.stamp_origin,
+    )  # fmt: skip
+    print(f"wrote {args.out} ({args.format}, stamps from {args.stamp_origin}, {count} messages)")
     return 0
 
 
@@ -63,6 +75,7 @@ def _replay(args: argparse.Namespace) -> int:
         sonar_topic=args.sonar_topic,
         force_topic=args.force_topic,
         cmd_topic=args.cmd_topic,
+        clutch_topic=args.clutch_topic,
     )
     with output_dir(args.out, option="--out", force=args.force, kind="replay") as tmp:
         summary: dict[str, Any] = replay_bag(
@@ -93,6 +106,7 @@ def add_export_parser(sub: Any) -> argparse.ArgumentParser:
         default="rosbag2-mcap",
         help="bag format (default rosbag2-mcap)",
     )
+    p.add_argument("--stamp-origin", choices=_ORIGINS, default="epoch", help=_ORIGIN_HELP)
     add_force_option(p, "bag at OUT")
     p.set_defaults(func=_export)
     return p
@@ -114,8 +128,17 @@ def add_replay_parser(sub: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--sonar-topic", default="/RosAria/sonar", help="PointCloud or PointCloud2")
     p.add_argument("--pose-topic", default="/RosAria/pose", help="nav_msgs/Odometry")
-    p.add_argument("--force-topic", help="WrenchStamped hand force (default: from cmd_vel)")
+    p.add_argument(
+        "--force-topic",
+        help="WrenchStamped hand force (default: /haptic/operator_wrench if the bag has it, "
+        "else derived from --cmd-topic)",
+    )
     p.add_argument("--cmd-topic", default="/RosAria/cmd_vel", help="Twist, without a force topic")
+    p.add_argument(
+        "--clutch-topic",
+        help="std_msgs/Bool clutch of the haptic device, nothing felt while held "
+        "(default: /haptic/clutch if the bag has it, else never held)",
+    )
     p.add_argument("--out", default="out/replay", help="output folder (default out/replay)")
     add_force_option(p, "replay folder at --out")
     add_params_options(p)
@@ -124,8 +147,12 @@ def add_replay_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def add_ros_option(parser: argparse.ArgumentParser) -> None:
-    """``simulate``'s ``--bag OUT`` and ``--foxglove [HOST:PORT]``."""
+    """``simulate``'s ``--bag OUT [--stamp-origin epoch|zero]`` and ``--foxglove
+    [HOST:PORT]``."""
     parser.add_argument("--bag", metavar="OUT", help="also write the run as a rosbag2 MCAP bag")
+    parser.add_argument(
+        "--stamp-origin", choices=_ORIGINS, default=None, help=f"with --bag: {_ORIGIN_HELP}"
+    )
     parser.add_argument(
         "--foxglove",
         nargs="?",
