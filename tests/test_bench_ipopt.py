@@ -84,19 +84,27 @@ def test_graph_prediction_is_the_rollout(
             np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-9)
 
 
+@pytest.mark.parametrize("lowered", [False, True])
 @pytest.mark.parametrize("distance", ["exact", "thesis"])
 def test_graph_objective_and_rows_are_the_problem(
-    distance: str, episodes: dict[str, list[list[Observation]]], rng: np.random.Generator
+    distance: str,
+    lowered: bool,
+    episodes: dict[str, list[list[Observation]]],
+    rng: np.random.Generator,
 ) -> None:
     """What IPOPT is given, at random plans and slacks: the objective is H(z) (4.21, E14) +
     rho_col sum s, the hard rows are :func:`problem.evaluate`'s (4.11)-(4.13) in order, and
-    per step the collision rows are ``d - r + s`` for every culled obstacle (exact clamped
-    distance, E17, or the blend (5.19)); the padding rows read ``1 + s``."""
+    per step the collision rows are ``d - r_ij + s`` for every culled obstacle (exact clamped
+    distance, E17, or the blend (5.19)), r_ij = r or lowered per step and obstacle (the
+    floor of E33); the padding rows read ``1 + s``."""
     mpc = replace(PARAMS.mpc, distance=distance)  # type: ignore[arg-type]
     ref = IpoptReference()
     from mpcteleop.avoidance.mpc._ipopt_graph import pack
 
     for problem in _problems(episodes, MODEL, mpc)[::3]:
+        if lowered:
+            drop = rng.uniform(0.0, 0.1, problem.radius.shape)
+            problem = replace(problem, radius=problem.radius - drop)
         graph = ref.prepare(problem)
         k, n_obst, cap = problem.k, problem.obstacles.shape[0], graph.capacity
         assert cap >= n_obst and cap % ref.granule == 0

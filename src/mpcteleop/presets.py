@@ -112,6 +112,10 @@ def _fast_resolve(p: SystemParams) -> SystemParams:
     return replace(p, sim=replace(p.sim, solve_period_ticks=20))
 
 
+def _infeasible_floor(p: SystemParams) -> SystemParams:
+    return replace(p, mpc=replace(p.mpc, infeasible="floor"))
+
+
 def _collision_monitor(p: SystemParams) -> SystemParams:
     return replace(p, monitor=replace(p.monitor, enabled=True))
 
@@ -235,6 +239,17 @@ LEVERS: tuple[Lever, ...] = (
         "move where another beam's recent echo lies in its cone within 1 m is counted "
         "suspect (not held): a live ring showed 3 such sweeps at most",
         _silent_ring,
+    ),
+    Lever(
+        "infeasible-floor",
+        "E33: an infeasible problem (E16) pays 1e5 per metre of collision slack, so 0.1 mm "
+        "weighs as much as a 1.5 rad/s turn; pinned at a wall with the unseen arc behind it, "
+        "mpc-lines bought tenths of a millimetre with turns the operator never asked for, "
+        "from one side to the other as the start of lowest merit changed (yaw rate p95 "
+        "0.50 rad/s, 2.6 reversals per s on office.map). The problem is solved again with "
+        "each obstacle held, step by step, at what the slack plan or the brake keeps "
+        "(both meet it): the cost picks among the plans no worse than those",
+        _infeasible_floor,
     ),
 )
 
