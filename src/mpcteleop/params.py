@@ -280,6 +280,11 @@ class MapperParams:
     ``carve_half_angle_deg``) of a beam of the last ``carve_sweeps`` sweeps saw through,
     nearer than its echo minus ``carve_range_tol_m`` (:mod:`mpcteleop.mapping.carve`).
 
+    Echo support (either extractor, E34; off under ``thesis``): with ``support_gap_m`` a
+    handed segment loses every stretch longer than that [m] on which no echo since the start
+    fell within a cell (``support_cell_m`` square) or its neighbours
+    (:mod:`mpcteleop.mapping.support`).
+
     Unexplained echoes (either extractor; off under ``thesis``, near and recent ones under
     ``default``, see E28 in the README): with
     ``echo_points`` the echoes of the last ``n_sample`` sweeps (the point memory (4.17))
@@ -317,8 +322,13 @@ class MapperParams:
     echo_explained_m: float = 0.1
     echo_sweeps: int | None = None
     echo_near_m: float | None = None
+    support_gap_m: float | None = None
+    support_cell_m: float = 0.05
 
     def __post_init__(self) -> None:
+        if self.support_gap_m is not None:
+            _positive("support_gap_m", self.support_gap_m)
+        _positive("support_cell_m", self.support_cell_m)
         for name in ("n_sample", "n_thr", "carve_sweeps"):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):

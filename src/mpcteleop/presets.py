@@ -116,6 +116,11 @@ def _infeasible_floor(p: SystemParams) -> SystemParams:
     return replace(p, mpc=replace(p.mpc, infeasible="floor"))
 
 
+def _echo_support(p: SystemParams) -> SystemParams:
+    # Wider than the robot: a gap narrower than its footprint is no way through anyway.
+    return replace(p, mapper=replace(p.mapper, support_gap_m=2.0 * p.robot.radius_m))
+
+
 def _collision_monitor(p: SystemParams) -> SystemParams:
     return replace(p, monitor=replace(p.monitor, enabled=True))
 
@@ -250,6 +255,16 @@ LEVERS: tuple[Lever, ...] = (
         "each obstacle held, step by step, at what the slack plan or the brake keeps "
         "(both meet it): the cost picks among the plans no worse than those",
         _infeasible_floor,
+    ),
+    Lever(
+        "echo-support",
+        "E34: Table 5.3 ends a segment at its outermost votes and accepts votes up to "
+        "LThr = 0.6 m beyond them, so echoes of a post and a box that line up become one "
+        "wall across the gap between them, and mpc-lines stops at it; carving cannot open "
+        "it, the beams aimed at the gap echo off its edges. Every stretch of a handed "
+        "segment wider than the robot (0.5 m) on which no echo ever fell within 5-7.5 cm "
+        "is cut out",
+        _echo_support,
     ),
 )
 

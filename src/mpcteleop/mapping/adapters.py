@@ -19,6 +19,7 @@ from .carve import carve_segments
 from .hough import HoughMapper
 from .points import PointMemory
 from .segments import SegmentExtractor
+from .support import EchoCells, split_unsupported
 
 __all__ = ["ObstacleModelAdapter", "PointsModel", "SegmentsModel", "make_obstacle_model"]
 
@@ -74,7 +75,9 @@ class SegmentsModel:
     the segments whose confidence reaches ``min_confidence``. Segments are in the frame of
     the echoes, so under the thesis placement they sit where (4.15) puts the echoes.
     Non-finite points (no echo) are skipped. With ``mapper.carve`` the beams of the last
-    ``carve_sweeps`` sweeps carve the segments handed out (:mod:`.carve`, E25). With
+    ``carve_sweeps`` sweeps carve the segments handed out (:mod:`.carve`, E25); with
+    ``mapper.support_gap_m`` their stretches no echo supports are cut out (:mod:`.support`,
+    E34). With
     ``mapper.echo_points`` the recent echoes no handed segment explains are handed out too,
     as zero-length segments (see :class:`~mpcteleop.params.MapperParams`).
     """
@@ -106,6 +109,8 @@ class SegmentsModel:
         self._explained_m = m.echo_explained_m
         self._near_m = m.echo_near_m
         self._robot_xy: FloatArray | None = None  # at the latest sweep with a pose
+        self._gap_m = m.support_gap_m
+        self._cells = EchoCells(m.support_cell_m) if m.support_gap_m is not None else None
 
     def warmup(self) -> None:
         """Compile (or load) the kernels of the chosen extractor."""
@@ -123,6 +128,8 @@ class SegmentsModel:
         if not finite.any():
             return  # nothing new for the extractor or the carving
         self._handed = None
+        if self._cells is not None:
+            self._cells.add(pts[finite])
         origins = None
         if pose is not None and pts.shape[0] == self._units.shape[0]:
             origins = world_points(pose, np.zeros(pts.shape[0]), self._units, self._mode)
@@ -140,8 +147,9 @@ class SegmentsModel:
 
     def segments(self) -> FloatArray:
         """(S, 4) segments [m] for the MPC (the confident ones under 'default'; carved when
-        ``mapper.carve``; followed by the unexplained echoes when ``mapper.echo_points``)."""
-        if not (self._carve or self._echoes is not None):
+        ``mapper.carve``, cut where unsupported with ``mapper.support_gap_m``; followed by the
+        unexplained echoes when ``mapper.echo_points``)."""
+        if not (self._carve or self._echoes is not None or self._cells is not None):
             return self.stored()
         if self._handed is None:  # once per sweep: the loop asks at every solve
             segs = self.stored()
@@ -150,6 +158,8 @@ class SegmentsModel:
                 segs = carve_segments(
                     segs, beams[:, :2], beams[:, 2:4], beams[:, 4], *self._carve_args
                 )
+            if self._cells is not None and self._gap_m is not None:
+                segs = split_unsupported(segs, self._cells, self._gap_m)
             if self._echoes is not None:
                 segs = np.vstack([segs, _unexplained(self._near(), segs, self._explained_m)])
             self._handed = segs
