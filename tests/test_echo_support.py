@@ -83,3 +83,17 @@ def test_the_loop_model_cuts_what_no_echo_supports_under_the_lever() -> None:
 
     assert any(spans(s) for s in off.segments())  # the phantom, without the lever
     assert on.segments().shape[0] > 0 and not any(spans(s) for s in on.segments())
+
+
+def test_support_is_the_echoes_of_the_last_sweeps_only() -> None:
+    """With a window of 2 sweeps, an echo ages out after two more sweeps (an empty sweep
+    counts), and with it the support it gave; without a window it stays."""
+    windowed, forever = EchoCells(CELL_M, sweeps=2), EchoCells(CELL_M)
+    here = np.array([[1.0, 1.0]])
+    for cells in (windowed, forever):
+        cells.add(here)
+        assert cells.supported(here)[0]
+        cells.add(np.array([[5.0, 5.0]]))
+        assert cells.supported(here)[0]
+        cells.add(np.full((1, 2), np.nan))  # a sweep without echoes
+    assert not windowed.supported(here)[0] and forever.supported(here)[0]

@@ -281,9 +281,9 @@ class MapperParams:
     nearer than its echo minus ``carve_range_tol_m`` (:mod:`mpcteleop.mapping.carve`).
 
     Echo support (either extractor, E34; off under ``thesis``): with ``support_gap_m`` a
-    handed segment loses every stretch longer than that [m] on which no echo since the start
-    fell within a cell (``support_cell_m`` square) or its neighbours
-    (:mod:`mpcteleop.mapping.support`).
+    handed segment loses every stretch longer than that [m] on which no echo of the last
+    ``support_sweeps`` sweeps (None: since the start) fell within a cell (``support_cell_m``
+    square) or its neighbours (:mod:`mpcteleop.mapping.support`).
 
     Unexplained echoes (either extractor; off under ``thesis``, near and recent ones under
     ``default``, see E28 in the README): with
@@ -324,11 +324,15 @@ class MapperParams:
     echo_near_m: float | None = None
     support_gap_m: float | None = None
     support_cell_m: float = 0.05
+    support_sweeps: int | None = None
 
     def __post_init__(self) -> None:
         if self.support_gap_m is not None:
             _positive("support_gap_m", self.support_gap_m)
         _positive("support_cell_m", self.support_cell_m)
+        s = self.support_sweeps
+        if s is not None and not (isinstance(s, int) and s >= 1):
+            raise ConfigError(f"support_sweeps must be an integer >= 1 or absent, got {s!r}")
         for name in ("n_sample", "n_thr", "carve_sweeps"):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):

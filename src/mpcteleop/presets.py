@@ -116,9 +116,13 @@ def _infeasible_floor(p: SystemParams) -> SystemParams:
     return replace(p, mpc=replace(p.mpc, infeasible="floor"))
 
 
+SUPPORT_SWEEPS = 30  # 6 s, the point memory's n_sample (4.17): support as recent as mpc-points'
+
+
 def _echo_support(p: SystemParams) -> SystemParams:
     # Wider than the robot: a gap narrower than its footprint is no way through anyway.
-    return replace(p, mapper=replace(p.mapper, support_gap_m=2.0 * p.robot.radius_m))
+    mapper = replace(p.mapper, support_gap_m=2.0 * p.robot.radius_m, support_sweeps=SUPPORT_SWEEPS)
+    return replace(p, mapper=mapper)
 
 
 def _collision_monitor(p: SystemParams) -> SystemParams:

@@ -110,7 +110,9 @@ class SegmentsModel:
         self._near_m = m.echo_near_m
         self._robot_xy: FloatArray | None = None  # at the latest sweep with a pose
         self._gap_m = m.support_gap_m
-        self._cells = EchoCells(m.support_cell_m) if m.support_gap_m is not None else None
+        self._cells = (
+            EchoCells(m.support_cell_m, m.support_sweeps) if m.support_gap_m is not None else None
+        )
 
     def warmup(self) -> None:
         """Compile (or load) the kernels of the chosen extractor."""
@@ -120,6 +122,9 @@ class SegmentsModel:
         """Feed one sweep (n_units, 2) [m], NaN for no echo; ``pose`` (3,) at the sweep."""
         pts = np.asarray(sweep_points, dtype=float).reshape(-1, 2)
         finite = np.all(np.isfinite(pts), axis=1)
+        if self._cells is not None:
+            self._cells.add(pts[finite])  # a sweep without echoes ages the window too
+            self._handed = None
         if self._echoes is not None and pts.shape[0] == self._units.shape[0]:
             self._echoes.push(pts)  # a sweep without echoes ages the memory too (4.17)
             self._handed = None
@@ -128,8 +133,6 @@ class SegmentsModel:
         if not finite.any():
             return  # nothing new for the extractor or the carving
         self._handed = None
-        if self._cells is not None:
-            self._cells.add(pts[finite])
         origins = None
         if pose is not None and pts.shape[0] == self._units.shape[0]:
             origins = world_points(pose, np.zeros(pts.shape[0]), self._units, self._mode)

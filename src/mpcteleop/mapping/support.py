@@ -20,6 +20,7 @@ the supported pieces are kept whole (ends included), pieces shorter than
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,16 +34,21 @@ _SPAN = 1 << 31  # cell indices are offset into [0, 2^32): one int64 key per cel
 
 
 class EchoCells:
-    """The cells every echo so far fell in (a sorted set of int64 keys).
+    """The cells the echoes of the last ``sweeps`` sweeps fell in (all sweeps: None), a
+    sorted set of int64 keys.
 
     Parameters
     ----------
     cell_m : side of a cell [m]
+    sweeps : how many of the latest :meth:`add` calls count (None: every one)
     """
 
-    def __init__(self, cell_m: float) -> None:
+    def __init__(self, cell_m: float, sweeps: int | None = None) -> None:
         self.cell_m = float(cell_m)
         self._keys: NDArray[np.int64] = np.zeros(0, dtype=np.int64)
+        self._recent: deque[NDArray[np.int64]] | None = (
+            deque(maxlen=sweeps) if sweeps is not None else None
+        )
 
     def __len__(self) -> int:
         return int(self._keys.size)
@@ -54,11 +60,15 @@ class EchoCells:
         return np.asarray(ij[:, 0] * (2 * _SPAN) + ij[:, 1], dtype=np.int64)
 
     def add(self, points: FloatArray) -> None:
-        """Remember the cells of the finite echoes (P, 2) [m]."""
+        """Remember the cells of one sweep's finite echoes (P, 2) [m]; a sweep without any
+        counts too (it ages the window)."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
-        pts = pts[np.all(np.isfinite(pts), axis=1)]
-        if pts.shape[0]:
-            self._keys = np.union1d(self._keys, self.keys(pts))
+        keys = self.keys(pts[np.all(np.isfinite(pts), axis=1)])
+        if self._recent is None:
+            self._keys = np.union1d(self._keys, keys)
+        else:
+            self._recent.append(keys)
+            self._keys = np.unique(np.concatenate(list(self._recent)))
 
     def supported(self, points: FloatArray) -> NDArray[np.bool_]:
         """Whether an echo fell in the cell of each point (P, 2) or one of its 8 neighbours."""

@@ -51,7 +51,8 @@ from ..mapping.segments import SegmentExtractor
 from ..mapping.split_merge import split_and_merge
 from ..params import MapperParams, SonarParams, SystemParams
 from ..presets import default_params
-from ..sim.generator import GeneratorParams, map_world
+from ..sim.generator import GeneratorParams, generate_world, map_world
+from ..sim.world import World
 from ..sonar import SonarRing, world_points
 from .segment_quality import consistency, length_scores, near_duplicate_share
 
@@ -356,45 +357,76 @@ def simulate_map_runs(
 ) -> dict[str, dict[str, Any]]:
     """Pooled scores of each method (and of :data:`HANDED`, with ``handed_mapper``, default
     the default preset's) on the generator's paths over the maps; module notes."""
+    gen = GeneratorParams(clearance_m=(footprint_radius_m + 0.1, footprint_radius_m + 0.25))
+    worlds = [(map_world(mf, seed, gen).world, seed) for mf in map_files for seed in seeds]
+    return simulate_world_runs(
+        worlds, placement, params, methods=methods, sonar=sonar,
+        footprint_radius_m=footprint_radius_m, handed_mapper=handed_mapper,
+    )  # fmt: skip
+
+
+def simulate_kind_runs(
+    kinds: list[str],
+    seeds: list[int],
+    placement: Placement,
+    params: MapperParams,
+    **kwargs: Any,
+) -> dict[str, dict[str, Any]]:
+    """The scores of :func:`simulate_world_runs` on generated worlds of ``kinds`` (posts,
+    furniture, ...; :mod:`mpcteleop.sim.generator`), driving each world's route."""
+    worlds = [(generate_world(k, seed).world, seed) for k in kinds for seed in seeds]
+    return simulate_world_runs(worlds, placement, params, **kwargs)
+
+
+def simulate_world_runs(
+    worlds: list[tuple[World, int]],
+    placement: Placement,
+    params: MapperParams,
+    *,
+    methods: tuple[str, ...] = (*METHODS, HANDED),
+    sonar: SonarParams | None = None,
+    footprint_radius_m: float = 0.25,
+    handed_mapper: MapperParams | None = None,
+) -> dict[str, dict[str, Any]]:
+    """Pooled scores of each method (module notes) on ``worlds`` (world, seed of its sonar
+    noise), the robot driving each world's path at a constant speed with the sonar ring (no
+    contact is checked)."""
     handed = handed_mapper or default_params().mapper
     sp = replace(sonar or SonarParams(), mode=placement)
-    gen = GeneratorParams(clearance_m=(footprint_radius_m + 0.1, footprint_radius_m + 0.25))
     per: dict[str, list[dict[str, Any]]] = {m: [] for m in methods}
-    for mf in map_files:
-        for seed in seeds:
-            world = map_world(mf, seed, gen).world
-            walls = world.walls
-            d = drive_path(walls, np.asarray(world.path), sp, np.random.default_rng(seed))
-            n_pts = int(np.isfinite(d.points).all(axis=2).sum())
-            for m in methods:
-                if m == HANDED:
-                    segs, secs = run_handed(d.points, d.poses, handed, sp)
-                else:
-                    segs, secs, _ = run_method(
-                        m,
-                        d.points,
-                        d.origins,
-                        params,
-                        sparse=True,
-                        beam_width_deg=sp.beam_width_deg,
-                        max_incidence_deg=min(90.0, sp.max_incidence_deg),
-                    )
-                ls = length_scores(
-                    segs,
-                    walls,
-                    d.hits.reshape(-1, 2),
-                    corridor=d.poses[:, :2],
-                    corridor_radius_m=footprint_radius_m,
+    for world, seed in worlds:
+        walls = world.walls
+        d = drive_path(walls, np.asarray(world.path), sp, np.random.default_rng(seed))
+        n_pts = int(np.isfinite(d.points).all(axis=2).sum())
+        for m in methods:
+            if m == HANDED:
+                segs, secs = run_handed(d.points, d.poses, handed, sp)
+            else:
+                segs, secs, _ = run_method(
+                    m,
+                    d.points,
+                    d.origins,
+                    params,
+                    sparse=True,
+                    beam_width_deg=sp.beam_width_deg,
+                    max_incidence_deg=min(90.0, sp.max_incidence_deg),
                 )
-                per[m].append(
-                    {
-                        "segments": int(segs.shape[0]),
-                        "seconds": secs,
-                        "points": n_pts,
-                        "near_duplicates": near_duplicate_share(segs),
-                        **asdict_scores(ls),
-                    }
-                )
+            ls = length_scores(
+                segs,
+                walls,
+                d.hits.reshape(-1, 2),
+                corridor=d.poses[:, :2],
+                corridor_radius_m=footprint_radius_m,
+            )
+            per[m].append(
+                {
+                    "segments": int(segs.shape[0]),
+                    "seconds": secs,
+                    "points": n_pts,
+                    "near_duplicates": near_duplicate_share(segs),
+                    **asdict_scores(ls),
+                }
+            )
     return {m: _pool(rows) for m, rows in per.items()}
 
 
