@@ -60,16 +60,19 @@ def test_an_unsupported_end_longer_than_the_robot_is_trimmed_and_points_pass() -
     np.testing.assert_array_equal(got[1], [3.0, 3.0, 3.0, 3.0])  # an echo point, as it was
 
 
-def test_the_loop_model_cuts_what_no_echo_supports_under_the_lever() -> None:
+def test_the_loop_model_cuts_what_no_echo_supports_when_asked() -> None:
     """The faces of two posts 1.1 m apart in line, with Table 5.3 told to join votes up to
-    1.5 m apart (LThr): its stack holds one wall across the gap; under echo-support
-    (E34) what SegmentsModel hands out spans the gap nowhere."""
+    1.5 m apart (LThr): its stack holds one wall across the gap; with support_gap_m
+    (E34) what SegmentsModel hands out spans the gap nowhere; without it, one does."""
     params = default_params()
-    assert params.mapper.support_gap_m == 2.0 * params.robot.radius_m
+    assert params.mapper.support_gap_m is None  # not a lever (presets.py notes)
+    on_params = replace(
+        params, mapper=replace(params.mapper, support_gap_m=GAP_M, support_sweeps=30)
+    )
     rng = np.random.default_rng(0)
     lined_up = np.vstack([_line(1.0, 1.3, y=2.0), _line(2.4, 2.7, y=2.0)])
     models = []
-    for p in (params, default_params("echo-support")):
+    for p in (on_params, params):
         model = SegmentsModel(replace(p, mapper=replace(p.mapper, l_thr_m=1.5)))
         for _ in range(40):
             sweep = lined_up[rng.choice(lined_up.shape[0], 8)] + rng.normal(0, 0.005, (8, 2))

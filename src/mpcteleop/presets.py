@@ -16,6 +16,12 @@ The ``near-echoes`` lever hands ``mpc-lines`` only the near and recent echoes th
 segment explains (E28). Handing it the whole point memory (4.17) instead closed the one
 held-out contact of ``mpc-lines`` but lost goals on train (47 of 100 against 51) and on the
 held-out sweep (79 of 200 against 87, and two other contacts against one).
+
+Not a lever either: echo support (E34, ``mapper.support_gap_m``). Cutting the stretches of
+the handed segments that no echo of the last 30 sweeps supports over more than the robot's
+width raised their precision on generated post fields from 0.38 to 0.52 and halved their
+phantom share, but left ``mpc-lines`` where it was in closed loop (40 train cases of post
+fields, furniture and mixed rooms: 8 goals with it and 8 without, paired difference 0).
 """
 
 from __future__ import annotations
@@ -114,15 +120,6 @@ def _fast_resolve(p: SystemParams) -> SystemParams:
 
 def _infeasible_floor(p: SystemParams) -> SystemParams:
     return replace(p, mpc=replace(p.mpc, infeasible="floor"))
-
-
-SUPPORT_SWEEPS = 30  # 6 s, the point memory's n_sample (4.17): support as recent as mpc-points'
-
-
-def _echo_support(p: SystemParams) -> SystemParams:
-    # Wider than the robot: a gap narrower than its footprint is no way through anyway.
-    mapper = replace(p.mapper, support_gap_m=2.0 * p.robot.radius_m, support_sweeps=SUPPORT_SWEEPS)
-    return replace(p, mapper=mapper)
 
 
 def _collision_monitor(p: SystemParams) -> SystemParams:
@@ -259,16 +256,6 @@ LEVERS: tuple[Lever, ...] = (
         "each obstacle held, step by step, at what the slack plan or the brake keeps "
         "(both meet it): the cost picks among the plans no worse than those",
         _infeasible_floor,
-    ),
-    Lever(
-        "echo-support",
-        "E34: Table 5.3 ends a segment at its outermost votes and accepts votes up to "
-        "LThr = 0.6 m beyond them, so echoes of a post and a box that line up become one "
-        "wall across the gap between them, and mpc-lines stops at it; carving cannot open "
-        "it, the beams aimed at the gap echo off its edges. Every stretch of a handed "
-        "segment wider than the robot (0.5 m) on which no echo ever fell within 5-7.5 cm "
-        "is cut out",
-        _echo_support,
     ),
 )
 
