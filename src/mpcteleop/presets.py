@@ -16,6 +16,12 @@ The ``near-echoes`` lever hands ``mpc-lines`` only the near and recent echoes th
 segment explains (E28). Handing it the whole point memory (4.17) instead closed the one
 held-out contact of ``mpc-lines`` but lost goals on train (47 of 100 against 51) and on the
 held-out sweep (79 of 200 against 87, and two other contacts against one).
+
+Not a lever either: echo support (E34, ``mapper.support_gap_m``). Cutting the stretches of
+the handed segments that no echo of the last 30 sweeps supports over more than the robot's
+width raised their precision on generated post fields from 0.38 to 0.52 and halved their
+phantom share, but left ``mpc-lines`` where it was in closed loop (40 train cases of post
+fields, furniture and mixed rooms: 8 goals with it and 8 without, paired difference 0).
 """
 
 from __future__ import annotations
@@ -119,6 +125,10 @@ def _near_echoes(p: SystemParams) -> SystemParams:
 
 def _fast_resolve(p: SystemParams) -> SystemParams:
     return replace(p, sim=replace(p.sim, solve_period_ticks=20))
+
+
+def _infeasible_floor(p: SystemParams) -> SystemParams:
+    return replace(p, mpc=replace(p.mpc, infeasible="floor"))
 
 
 def _collision_monitor(p: SystemParams) -> SystemParams:
@@ -244,6 +254,17 @@ LEVERS: tuple[Lever, ...] = (
         "move where another beam's recent echo lies in its cone within 1 m is counted "
         "suspect (not held): a live ring showed 3 such sweeps at most",
         _silent_ring,
+    ),
+    Lever(
+        "infeasible-floor",
+        "E33: an infeasible problem (E16) pays 1e5 per metre of collision slack, so 0.1 mm "
+        "weighs as much as a 1.5 rad/s turn; pinned at a wall with the unseen arc behind it, "
+        "mpc-lines bought tenths of a millimetre with turns the operator never asked for, "
+        "from one side to the other as the start of lowest merit changed (yaw rate p95 "
+        "0.50 rad/s, 2.6 reversals per s on office.map). The problem is solved again with "
+        "each obstacle held, step by step, at what the slack plan or the brake keeps "
+        "(both meet it): the cost picks among the plans no worse than those",
+        _infeasible_floor,
     ),
 )
 
