@@ -269,9 +269,7 @@ class MpcAssistance:
         self._plan_t = obs.t_s
         return self._command(problem, z, status, states, t0)
 
-    def _floored(
-        self, problem: MpcProblem, starts: FloatArray, soft: SolveResult
-    ) -> SolveResult:
+    def _floored(self, problem: MpcProblem, starts: FloatArray, soft: SolveResult) -> SolveResult:
         """The plan of the problem floored at what the slack plan and the brake keep (E33),
         from every start and the slack plan; SOFT still, as the problem with r was
         infeasible. The slack plan stands when the floored solve does not meet its floor."""
