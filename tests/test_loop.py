@@ -132,12 +132,15 @@ def test_sequential_sonar_fires_eight_times_as_often() -> None:
 def test_empty_world_metrics_are_finite(assist: str) -> None:
     """In the empty world every metric is a finite number (strict JSON) but the documented
     nulls, no wall (clearance) and no intervention (cos nu); nothing is touched, the robot
-    never slides (3.1), every MPC solve is clean and the felt force is E14's at most."""
+    never slides (3.1), every MPC solve is clean and the felt force is E14's at most; held
+    at no obstacle, the held measures are null too (``held_s`` 0)."""
     params = SystemParams()
     spec = RunSpec(scenario="empty", assist=assist, operator="path", duration_s=3.0)
     m = run_metrics(simulate(spec, params))
     json.dumps(m, allow_nan=False)
-    nulls = {"min_clearance_m", "cos_nu_mean_active"}
+    # No wall, no intervention, never held at an obstacle (report/held.py)
+    held = {"held_heading_excursion_deg", "held_yaw_rate_p95_rad_s", "held_yaw_sign_changes_per_s"}
+    nulls = {"min_clearance_m", "cos_nu_mean_active"} | held
     assert {k for k, v in m.items() if v is None} == nulls
     for key, value in m.items():
         if key not in nulls | {"scenario", "assist", "operator"}:
