@@ -1,7 +1,7 @@
-"""Benchmark of the segment extractors: Table 5.3 as printed, the default, and two baselines.
+"""Benchmark of the segment extractors: Table 5.3 as printed, the explaining one, and two baselines.
 
 Methods (see :mod:`mpcteleop.report.segment_bench`), all on the same points in this run:
-``thesis`` (Table 5.3, the ``thesis`` preset), ``default`` (the default extractor),
+``thesis`` (Table 5.3, the ``thesis`` preset), ``explaining`` (mapping/segments.py),
 ``split-merge`` and ``opencv`` (``cv2.HoughLinesPointSet``, the independent Hough) with the
 same resolutions (Res_rho, Res_theta, NThr, LThr of Table 6.2).
 
@@ -18,8 +18,8 @@ same resolutions (Res_rho, Res_theta, NThr, LThr of Table 6.2).
    before them), cross consistency (segments from the even scans, points of the odd scans)
    and throughput (points fed per second of extraction; ratios against split-and-merge).
    Beside them, each consistency's ceiling: the share of the scored points that some
-   earlier (or even) scan saw within the reach of a default segment's support, which no
-   default segment map can beat.
+   earlier (or even) scan saw within the reach of an explaining segment's support, which no
+   explaining segment map can beat.
 3. A synthetic worst case where every point is new.
 
 The targets of issue 11 are checked and printed last.
@@ -45,7 +45,7 @@ from mpcteleop.params import MapperParams
 from mpcteleop.report.segment_bench import METHODS, score_log, simulate_map_runs
 
 DATA = shared_data_dir()
-PARAMS = MapperParams(extractor="default")
+PARAMS = MapperParams(extractor="explaining")
 
 
 def _f(v: Any, fmt: str = ".3f") -> str:
@@ -98,9 +98,10 @@ def bench_log(log: Path, max_scans: int | None) -> dict[str, Any]:
                 f"{_f(r['consistency_cross']):>6} {r['points']:>8} "
                 f"{_f(r['points_per_s'], '.0f'):>10} {_f(ratio, '.2f'):>6}"
             )
-        c = res["default"]
+        c = res["explaining"]
         print(
-            f"{mode:6} ceiling of any default segment map (the places earlier scans saw): online "
+            f"{mode:6} ceiling of any explaining segment map (the places earlier scans saw): "
+            "online "
             f"{_f(c['ceiling_online'])}, cross {_f(c['ceiling_cross'])}"
         )
     return out
@@ -127,7 +128,7 @@ def worst_case(n_points: int, seed: int = 0) -> dict[str, float]:
 
 
 def targets(maps: dict[str, Any], logs: dict[str, Any]) -> list[tuple[str, float, str, bool]]:
-    d = maps["sensor"]["default"]
+    d = maps["sensor"]["explaining"]
     rows = [
         ("sim precision (sensor)", d["precision"], ">= 0.9", d["precision"] >= 0.9),
         ("sim recall (sensor)", d["recall"], ">= 0.7", d["recall"] >= 0.7),
@@ -135,7 +136,7 @@ def targets(maps: dict[str, Any], logs: dict[str, Any]) -> list[tuple[str, float
         ("sim phantom share", d["phantom_share"], "<= 0.02", d["phantom_share"] <= 0.02),
     ]
     for name, log in logs.items():
-        f, s = log["full"]["default"], log["sonar"]["default"]
+        f, s = log["full"]["explaining"], log["sonar"]["explaining"]
         rows += [
             (
                 f"{name} full near-duplicates",
@@ -194,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
     map_res = bench_maps(maps, args.seeds)
     log_res = {p.name.split("-corrected")[0]: bench_log(p, args.max_scans) for p in logs}
     synth = worst_case(args.synthetic_points)
-    print("\ntargets (default extractor):")
+    print("\ntargets (explaining extractor):")
     rows = targets(map_res, log_res)
     for name, value, goal, ok in rows:
         print(f"  {name:34} {value:>10.3f} {goal:>24}  {'met' if ok else 'MISSED'}")

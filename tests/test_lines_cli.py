@@ -101,17 +101,71 @@ def test_registers_on_a_subparsers_object() -> None:
     assert args.file == Path("x.map") and args.out == Path("lines_out")
 
 
-def test_default_extractor_on_a_trace_says_what_it_shows(
+def test_explaining_extractor_on_a_trace_says_what_it_shows(
     tmp_path: Path, rng: np.random.Generator
 ) -> None:
     run_dir = tmp_path / "run"
     run_dir.mkdir()
     np.savez(run_dir / "trace.npz", sonar_points=_sweeps(rng), walls=ROOM)
     out = tmp_path / "out"
-    args = ["lines", str(run_dir), "--out", str(out), "--extractor", "default"]
+    args = ["lines", str(run_dir), "--out", str(out), "--extractor", "explaining"]
     assert cli_main(args) == 0
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["extractor"] == "default"
+    assert metrics["extractor"] == "explaining"
     assert "placement" in metrics and metrics["near_duplicates"] == 0.0
     assert metrics["precision_length"] > 0.95 and metrics["recall"] > 0.8
     assert (out / "segments.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def _wall_log(path: Path, scans: int = 20) -> Path:
+    """A CARMEN log of a robot driving along x past the wall y = 1 (1 degree beams)."""
+    ang = np.radians(np.arange(-90.0, 90.5, 1.0))
+    with np.errstate(divide="ignore"):
+        r = np.minimum(np.where(np.sin(ang) > 0.2, 1.0 / np.sin(ang), 81.91), 81.91)
+    rs = " ".join(f"{v:.4f}" for v in r)
+    rows = [f"FLASER 181 {rs} {0.05 * k} 0 0 {0.05 * k} 0 0 {k} h {k}" for k in range(scans)]
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def test_lines_without_an_option_uses_the_explaining_extractor(tmp_path: Path) -> None:
+    """The command's own default is the explaining extractor (one segment for one wall,
+    whatever the loop's [mapper] extractor); --extractor thesis gives Table 5.3's stack."""
+    f = _wall_log(tmp_path / "wall.log")
+    for extra, name in (([], "explaining"), (["--extractor", "thesis"], "thesis")):
+        out = tmp_path / name
+        assert cli_main(["lines", str(f), "--out", str(out), "--no-plot", *extra]) == 0
+        metrics = json.loads((out / "metrics.json").read_text())
+        assert metrics["extractor"] == name
+    no_option = json.loads((tmp_path / "explaining" / "metrics.json").read_text())
+    assert no_option["segments"] == 1 and "points_explained" in no_option
+    assert "points_voted" in json.loads((tmp_path / "thesis" / "metrics.json").read_text())
+
+
+def test_the_old_extractor_name_is_refused_naming_the_new_one(tmp_path: Path) -> None:
+    f = _wall_log(tmp_path / "wall.log", scans=3)
+    res = _run(str(f), "--extractor", "default", "--out", "o", cwd=tmp_path)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "--extractor" in res.stderr and "'default' was renamed 'explaining'" in res.stderr
+    for name, text in (("p.toml", '[mapper]\nextractor = "default"\n'),
+                       ("p.yaml", "mapper:\n  extractor: default\n")):  # fmt: skip
+        (tmp_path / name).write_text(text)
+        res = _run(str(f), "--params", name, "--out", "o", cwd=tmp_path)
+        assert res.returncode == 2 and "Traceback" not in res.stderr
+        assert name in res.stderr and "mapper.extractor" in res.stderr
+        assert "'default' was renamed 'explaining'" in res.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_no_near_copies_on_a_real_log(tmp_path: Path, shared_data: Path) -> None:
+    """On freiburg-079 (4791 scans of a building, 1.7 million points) the command's default
+    keeps near-duplicates (within 3 degrees and 5 cm, overlapping) under 5 % and explains
+    at least 90 % of each sampled scan's points by the segments found before it: collinear
+    pieces of one wall are merged, not stacked (without merges, 6 % are near-copies)."""
+    log = shared_data / "carmen" / "freiburg-079-corrected.log.gz"
+    out = tmp_path / "f"
+    assert cli_main(["lines", str(log), "--out", str(out), "--no-plot"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["extractor"] == "explaining" and metrics["segments"] > 100
+    assert metrics["near_duplicates"] <= 0.05
+    assert metrics["consistency_online"] >= 0.9

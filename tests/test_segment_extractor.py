@@ -1,4 +1,4 @@
-"""The default segment extractor: known answers, invariants, determinism, bounds."""
+"""The explaining segment extractor: known answers, invariants, determinism, bounds."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from mpcteleop.mapping.segments import SegmentExtractor
 from mpcteleop.params import MapperParams, SystemParams
 from mpcteleop.report.segment_quality import near_duplicate_share
 
-P = MapperParams(extractor="default")
+P = MapperParams(extractor="explaining")
 
 
 def _wall(
@@ -131,6 +131,26 @@ def test_no_near_duplicates_on_a_dense_room(rng: np.random.Generator) -> None:
     assert near_duplicate_share(thesis.segments()) > 0.3  # E24, for contrast
 
 
+def test_a_line_that_drifts_onto_a_collinear_neighbour_merges_with_it(
+    rng: np.random.Generator,
+) -> None:
+    """Interior support can turn or shift a line without moving an end; a segment so
+    drifted within the merge tolerances of a neighbour must merge with it, not leave a
+    near-copy (the near-copies of a long log). A: the wall y = 0 over 0-3 m. B: born 6 cm
+    off it (beyond fit_tol, so apart), then echoes at 3.5 cm inside B's extent, nearer
+    B's line than A's, pull B's line to about 4 cm: within merge_dist of A, no end moved."""
+    x = SegmentExtractor(P)
+    x.add_points(np.column_stack((np.linspace(0.0, 3.0, 301), np.zeros(301))))
+    x.add_points(np.column_stack((np.linspace(1.0, 2.0, 21), np.full(21, 0.06))))
+    assert x.n_segments == 2  # 6 cm apart: not mergeable (merge_dist 5 cm)
+    inner = np.column_stack((rng.uniform(1.1, 1.9, 200), np.full(200, 0.035)))
+    x.add_points(inner)
+    segs = x.segments()
+    assert near_duplicate_share(segs) == 0.0
+    assert segs.shape[0] == 1 and x.support()[0] == 301 + 21 + 200
+    np.testing.assert_allclose(np.sort(segs[0, [0, 2]]), [0.0, 3.0], atol=1e-3)  # A's ends
+
+
 def test_deterministic_and_independent_of_chunking(rng: np.random.Generator) -> None:
     pts, org = _room_scans(rng)
     a, b, c = SegmentExtractor(P), SegmentExtractor(P), SegmentExtractor(P)
@@ -186,7 +206,7 @@ def test_sonar_arc_model_puts_oblique_echoes_on_the_wall(rng: np.random.Generato
 
 
 def test_memory_is_bounded(rng: np.random.Generator) -> None:
-    p = MapperParams(extractor="default", buffer_echoes=64, max_segments=32)
+    p = MapperParams(extractor="explaining", buffer_echoes=64, max_segments=32)
     x = SegmentExtractor(p)
     for _ in range(40):  # many short walls all over the place, and clutter
         a = rng.uniform(-50, 50, 2)
@@ -200,7 +220,7 @@ def test_memory_is_bounded(rng: np.random.Generator) -> None:
 def test_a_full_map_drops_its_least_confident_segments(rng: np.random.Generator) -> None:
     """With every row live, room is made by dropping the weakest segment: a long, dense wall
     outlives twenty short, sparse ones that overflow the rows after it."""
-    p = MapperParams(extractor="default", buffer_echoes=20, max_segments=16)
+    p = MapperParams(extractor="explaining", buffer_echoes=20, max_segments=16)
     x = SegmentExtractor(p)
     x.add_points(_wall(rng, (0.0, 1.0), (3.0, 1.0), 200, 0.002))
     strong = x.confidence().max()
@@ -224,7 +244,7 @@ def test_adapter_builds_the_chosen_extractor_and_filters_by_confidence(
     strong = _wall(rng, (0, 1), (3, 1), 80)
     weak = _wall(rng, (0, 3), (1, 3), 12)
     for threshold, expect in ((0.0, 2), (30.0, 1)):
-        mp = replace(base.mapper, extractor="default", min_confidence=threshold)
+        mp = replace(base.mapper, extractor="explaining", min_confidence=threshold)
         model = SegmentsModel(replace(base, mapper=mp))
         assert isinstance(model.mapper, SegmentExtractor)
         for chunk in np.array_split(np.concatenate((strong, weak)), 12):
@@ -239,7 +259,9 @@ def test_adapter_uses_the_pose_for_echo_origins() -> None:
 
     base = SystemParams()
     sp = replace(base.sonar, mode="sensor")
-    model = SegmentsModel(replace(base, sonar=sp, mapper=replace(base.mapper, extractor="default")))
+    model = SegmentsModel(
+        replace(base, sonar=sp, mapper=replace(base.mapper, extractor="explaining"))
+    )
     pts = np.full((len(sp.units), 2), np.nan)
     pts[0] = [0.0, 2.0]
     model.push(pts, np.array([0.0, 0.0, 0.0]))
@@ -252,6 +274,7 @@ def test_adapter_uses_the_pose_for_echo_origins() -> None:
     "field, value",
     [
         ("extractor", "best"),
+        ("extractor", "default"),
         ("max_gap_m", 0.0),
         ("merge_angle_deg", 90.0),
         ("min_confidence", -1.0),
@@ -262,6 +285,11 @@ def test_adapter_uses_the_pose_for_echo_origins() -> None:
 def test_bad_parameters_are_config_errors(field: str, value: object) -> None:
     with pytest.raises(ConfigError, match=field):
         MapperParams(**{field: value})  # type: ignore[arg-type]
+
+
+def test_the_old_extractor_name_is_refused_with_the_new_one() -> None:
+    with pytest.raises(ConfigError, match="extractor 'default' was renamed 'explaining'"):
+        MapperParams(extractor="default")  # type: ignore[arg-type]
 
 
 def test_bad_sensor_arguments_are_config_errors() -> None:

@@ -156,7 +156,7 @@ def _laser_frames(walls: np.ndarray, poses: np.ndarray, beams: int = 181) -> np.
 def test_consistency_ceiling_counts_places_seen_before_and_bounds_the_extractor() -> None:
     """Online, a frame's point counts only if an earlier frame has a point within the radius;
     cross, an odd point only if an even frame has one (known answer). And on a corridor
-    driven once, whose walls come into view as the robot goes, the default extractor's
+    driven once, whose walls come into view as the robot goes, the explaining extractor's
     online and cross consistencies stay at or under the ceilings at
     :func:`segment_bench.ceiling_radius`, which are below 1 (new places cannot be explained)
     and above the ceiling of the echoes alone at 5 cm."""

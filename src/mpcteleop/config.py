@@ -23,7 +23,7 @@ import yaml
 
 from ._input import load_yaml, read_text
 from .errors import ConfigError
-from .params import SystemParams
+from .params import SystemParams, renamed_choice
 
 __all__ = [
     "DEFAULT_PRESET",
@@ -71,7 +71,8 @@ def _convert(value: Any, hint: Any, key: str) -> Any:
         return _build(hint, value, key)
     if origin is typing.Literal:
         if value not in args:
-            raise ConfigError(f"{key}: must be one of {list(args)}, got {value!r}")
+            renamed = renamed_choice(key.rsplit(".", 1)[-1], value)  # an old spelling
+            raise ConfigError(f"{key}: {renamed or f'must be one of {list(args)}, got {value!r}'}")
         return value
     if origin in (typing.Union, types.UnionType):
         for arg in args:

@@ -23,6 +23,7 @@ __all__ = [
     "MAX_RUN_DURATION_S",
     "MAX_TICK_S",
     "MIN_TICK_S",
+    "RENAMED_CHOICES",
     "CbfParams",
     "FaultParams",
     "ForceFieldParams",
@@ -40,6 +41,7 @@ __all__ = [
     "TeleopParams",
     "Vec3",
     "WatchdogParams",
+    "renamed_choice",
 ]
 
 Vec3 = tuple[float, float, float]
@@ -107,7 +109,22 @@ def _in_range(name: str, value: float, lo: float, hi: float, unit: str) -> None:
 
 def _choice(name: str, value: str, choices: tuple[str, ...]) -> None:
     if value not in choices:
+        renamed = renamed_choice(name, value)
+        if renamed is not None:
+            raise ConfigError(f"{name} {renamed}")
         raise ConfigError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+
+
+# Choices that were renamed: (field, old value) -> new value. The old spelling is refused
+# with a message naming the new one, never silently accepted.
+RENAMED_CHOICES: dict[tuple[str, str], str] = {("extractor", "default"): "explaining"}
+
+
+def renamed_choice(name: str, value: object) -> str | None:
+    """``"'OLD' was renamed 'NEW'"`` if ``value`` is an old spelling of field ``name``'s
+    choice, else None."""
+    new = RENAMED_CHOICES.get((name, value)) if isinstance(value, str) else None
+    return None if new is None else f"{value!r} was renamed {new!r}"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -256,9 +273,12 @@ class MapperParams:
     (Table 5.3 line 1, E11); the thesis gives no value, the default is Res_rho.
 
     ``extractor`` selects the segment extractor of the loop: 'thesis' (Table 5.3 as
-    printed, E11, E12, E24) or 'default' (:mod:`mpcteleop.mapping.segments`: explained
-    echoes absorbed, collinear overlaps merged, gaps split, least-squares ends, weighted
-    echoes, a confidence per segment). Its parameters (unused by 'thesis'):
+    printed, E11, E12, E24) or 'explaining' (:mod:`mpcteleop.mapping.segments`: an echo a
+    segment explains joins it and never votes again, collinear overlaps merged, gaps split,
+    least-squares ends, weighted echoes, a confidence per segment; called 'default' before,
+    a name that :data:`RENAMED_CHOICES` refuses with the new one). The loop keeps 'thesis'
+    under both presets; ``mpcteleop lines`` uses 'explaining' unless told otherwise. Its
+    parameters (unused by 'thesis'):
 
     * ``fit_tol_m`` (0.05): largest residual of a supporting echo [m];
     * ``max_gap_m`` (0.35): largest gap between consecutive supporting echoes along a
@@ -297,7 +317,7 @@ class MapperParams:
     res_rho_m: float = 0.04
     res_theta_deg: float = 2.0
     membership_tol_m: float = 0.04
-    extractor: Literal["thesis", "default"] = "thesis"
+    extractor: Literal["thesis", "explaining"] = "thesis"
     fit_tol_m: float = 0.05
     max_gap_m: float = 0.35
     seed_window_m: float = 1.0
@@ -325,7 +345,7 @@ class MapperParams:
                 raise ConfigError(f"{name} must be an integer >= 1, got {v!r}")
         for name in ("l_thr_m", "res_rho_m", "res_theta_deg", "membership_tol_m"):
             _positive(name, getattr(self, name))
-        _choice("extractor", self.extractor, ("thesis", "default"))
+        _choice("extractor", self.extractor, ("thesis", "explaining"))
         for name in ("fit_tol_m", "max_gap_m", "seed_window_m", "merge_dist_m", "range_std_m"):
             _positive(name, getattr(self, name))
         for name in ("range_std_per_m", "bearing_std_deg", "min_confidence"):

@@ -7,10 +7,11 @@ reason; nothing else differs. ``default~NAME`` is the default with lever NAME le
 thesis value: the ablation of ``mpcteleop bench closed-loop --ablation``.
 
 Not a lever: the segment extractor. The loop keeps Table 5.3's stack (``mapper.extractor =
-"thesis"``) and carves it; the default extractor of :mod:`mpcteleop.mapping.segments`, far
-better on maps (precision 0.92 against 0.38 on the MobileSim maps), gave ``mpc-lines`` no
-gain in closed loop (60 train cases: goal 28 against 28, one collision against none, 0.76 N
-against 0.56 N), so it serves ``mpcteleop lines`` and map building.
+"thesis"``) and carves it; the ``explaining`` extractor of :mod:`mpcteleop.mapping.segments`,
+far better on maps (precision 0.92 against 0.38 on the MobileSim maps), gave ``mpc-lines``
+no gain in closed loop (60 train cases: goal 28 against 28, one collision against none,
+0.76 N against 0.56 N), so it serves ``mpcteleop lines`` (its default there) and map
+building.
 
 The ``near-echoes`` lever hands ``mpc-lines`` only the near and recent echoes that no
 segment explains (E28). Handing it the whole point memory (4.17) instead closed the one

@@ -1,4 +1,4 @@
-"""``mpcteleop lines``: extract line segments (Table 5.3 or the default) from a log, map or trace.
+"""``mpcteleop lines``: extract line segments (explaining, or Table 5.3) from a log, map or trace.
 
 ``mpcteleop lines FILE [--sonar-like] [--extractor E] [--out DIR] [--max-scans N]``, FILE
 
@@ -9,9 +9,12 @@
 * a saved trace (a folder holding ``trace.npz``, or the ``.npz`` itself): its
   ``sonar_points`` (M, 8, 2), with ``walls`` (W, 4) as ground truth when present.
 
-Points are fed to the extractor frame by frame (a scan, a sweep): ``--extractor thesis``
-(Table 5.3 as printed) or ``default`` (:mod:`mpcteleop.mapping.segments`, told the beam
-origins of a trace); without the option, ``[mapper] extractor`` of the parameters decides.
+Points are fed to the extractor frame by frame (a scan, a sweep): by default ``explaining``
+(:mod:`mpcteleop.mapping.segments`: an echo a segment explains joins it, collinear
+overlaps merge; told the beam origins of a trace), or ``--extractor thesis`` (Table 5.3 as
+printed, the loop's under both presets). This is the command's own default, not the loop's
+``[mapper] extractor``: on real logs Table 5.3 stacks near-copies of each wall. The other
+``[mapper]`` settings of ``--params`` apply. The old name ``default`` is refused.
 The segments are in the frame of the points: a CARMEN log's and a thesis-placement trace's
 points are placed by (4.15) (E13), a sensor-placement trace's from the transducers;
 ``metrics.json`` and the plot's title say which, and the plot's legend carries the quality
@@ -39,10 +42,13 @@ from .._input import read_npz
 from ..errors import FormatError
 from ..geometry import FloatArray
 from ..outputs import json_text, output_dir
-from ..params import MapperParams
+from ..params import MapperParams, renamed_choice
 from .args import add_force_option, add_params_options, params_from_args, positive_int
 
-__all__ = ["MIN_LINE_STEP_M", "add_lines_parser", "run_lines"]
+__all__ = ["DEFAULT_EXTRACTOR", "EXTRACTORS", "MIN_LINE_STEP_M", "add_lines_parser", "run_lines"]
+
+EXTRACTORS = ("explaining", "thesis")
+DEFAULT_EXTRACTOR = "explaining"  # the command's, not the loop's (module notes)
 
 _CONSISTENCY_FRAMES = 200  # frames sampled for the online consistency
 # MobileSim maps are written in whole millimetres, so samples closer than 1 mm add nothing
@@ -64,6 +70,16 @@ def _line_step(text: str) -> float:
     return value
 
 
+def _extractor(text: str) -> str:
+    """``--extractor``: 'explaining' or 'thesis'; the old name 'default' names the new one."""
+    renamed = renamed_choice("extractor", text)
+    if renamed is not None:
+        raise argparse.ArgumentTypeError(renamed)
+    if text not in EXTRACTORS:
+        raise argparse.ArgumentTypeError(f"must be one of {', '.join(EXTRACTORS)}, got {text!r}")
+    return text
+
+
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     add = p.add_argument
     add("file", type=Path, help="CARMEN .log/.log.gz, MobileSim .map, or trace")
@@ -74,10 +90,11 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     add("--max-scans", type=positive_int, default=None, metavar="N",
         help="use only the first N scans or sweeps")  # fmt: skip
     add("--clear-explained", action="store_true",
-        help="also clear the cells a new segment explains (not the thesis's rule)")  # fmt: skip
-    add("--extractor", choices=("thesis", "default"), default=None,
-        help="thesis: Table 5.3 as printed; default: the default extractor "
-             "(default: [mapper] extractor of the parameters)")  # fmt: skip
+        help="with --extractor thesis: also clear the cells a new segment explains "
+             "(not the thesis's rule)")  # fmt: skip
+    add("--extractor", type=_extractor, default=DEFAULT_EXTRACTOR, metavar="{explaining,thesis}",
+        help="explaining (the default): an echo a segment explains joins it, collinear "
+             "overlaps merge (mapping/segments.py); thesis: Table 5.3 as printed")  # fmt: skip
     add("--line-step", type=_line_step, default=0.02, metavar="M",
         help="sampling step along LINES of a map without DATA [m] (default 0.02, "
              f"at least {MIN_LINE_STEP_M})")  # fmt: skip
@@ -88,7 +105,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 def add_lines_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register the ``lines`` subcommand on an ``argparse`` subparsers object."""
     p: argparse.ArgumentParser = subparsers.add_parser(
-        "lines", help="extract line segments (Table 5.3) from a log, map or trace",
+        "lines", help="extract line segments (explaining, or Table 5.3) from a log, map or trace",
         description=__doc__.split("\n\n")[0] if __doc__ else None,
     )  # fmt: skip
     _add_arguments(p)
@@ -250,11 +267,10 @@ def _extract(
         near_duplicate_share,
     )
 
-    if args.extractor is not None:
-        mapper_params = dataclasses.replace(mapper_params, extractor=args.extractor)
+    mapper_params = dataclasses.replace(mapper_params, extractor=args.extractor)
     placement, origins = _placement(args, label)
     mapper: HoughMapper | SegmentExtractor
-    if mapper_params.extractor == "default":
+    if mapper_params.extractor == "explaining":
         sonar = label == "trace"  # a trace holds sonar sweeps: 30 degree cones (SonarParams)
         mapper = SegmentExtractor(mapper_params, beam_width_deg=30.0 if sonar else 0.0,
                                   max_incidence_deg=60.0 if sonar else 90.0)  # fmt: skip
@@ -280,6 +296,7 @@ def _extract(
             mapper.add_points(f)
         t_map += time.perf_counter() - t0
     segs = mapper.segments()
+    hough = isinstance(mapper, HoughMapper)
     pts = frames.reshape(-1, 2)
     pts = pts[np.isfinite(pts).all(axis=1)]
     metrics: dict[str, Any] = {
@@ -288,7 +305,7 @@ def _extract(
         "frames": int(frames.shape[0]),
         "points": int(pts.shape[0]),
         "segments": int(segs.shape[0]),
-        "extractor": mapper_params.extractor + ("+clear" if args.clear_explained else ""),
+        "extractor": mapper_params.extractor + ("+clear" if hough and args.clear_explained else ""),
         "placement": placement,
         "total_length_m": float(np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]).sum()),
         "near_duplicates": near_duplicate_share(segs),

@@ -1,4 +1,4 @@
-"""Compiled per-echo loop of the default segment extractor: explain, buffer, detect.
+"""Compiled per-echo loop of the explaining segment extractor: explain, buffer, detect.
 
 The inner loop of :class:`mpcteleop.mapping.segments.SegmentExtractor` (read that module
 first), on the echo model and segment rows of ``_segment_kernel``. Layout of the state:
@@ -34,6 +34,7 @@ from ._segment_kernel import (
     I_BORN,
     I_COUNT,
     I_STAMP,
+    MOVED,
     Cone,
     RangeNoise,
     Rows,
@@ -63,7 +64,9 @@ class DetectSettings(NamedTuple):
     """The constants of one extractor (``MapperParams``, module notes of ``segments``).
 
     tol : fit tolerance [m]; gap : largest gap inside a segment [m]; win : the seed window
-    [m]; sin_merge, merge_dist : the merge angle's sine and distance [m]; cone, noise : the
+    [m]; sin_merge, merge_dist : the merge angle's sine and distance [m]; sin_drift,
+    drift_m : the turn (sine) and end shift [m] of a segment's line that call for a new
+    merge check (:func:`~._segment_kernel.seg_add`); cone, noise : the
     echo model; n_thr : NThr; kmax : buffered echoes a seed votes with; cos_t, sin_t :
     (n_theta,) of the seed's theta bins
     """
@@ -73,6 +76,8 @@ class DetectSettings(NamedTuple):
     win: float
     sin_merge: float
     merge_dist: float
+    sin_drift: float
+    drift_m: float
     cone: Cone
     noise: RangeNoise
     n_thr: int
@@ -250,7 +255,7 @@ def _absorb(k: int, ds: DetectSettings, cnt: IntArray, rows: Rows, buf: Buffer) 
                 continue
             bi[j, 0] = 0
             w = echo_weight(r, ci, ds.noise)
-            if seg_add(rows, k, qx, qy, w, bi[j, 1]):
+            if seg_add(rows, k, qx, qy, w, bi[j, 1], ds.drift_m, ds.sin_drift):
                 moved = True
         if moved:
             k = merge_around(rows, cnt[C_NSEG], k, ds.sin_merge, ds.merge_dist, gap)
@@ -322,9 +327,12 @@ def process_echoes(
         if k >= 0:
             cnt[C_EXPLAINED] += 1
             w = echo_weight(echo.r, ci, ds.noise)
-            if seg_add(rows, k, qx, qy, w, stamp):
+            due = seg_add(rows, k, qx, qy, w, stamp, ds.drift_m, ds.sin_drift)
+            if due:
+                support = rows.si[k, I_COUNT]
                 k = merge_around(rows, cnt[C_NSEG], k, ds.sin_merge, ds.merge_dist, ds.gap)
-                _absorb(k, ds, cnt, rows, buf)
+                if due == MOVED or rows.si[k, I_COUNT] != support:  # its reach grew
+                    _absorb(k, ds, cnt, rows, buf)
             continue
         e = cnt[C_HEAD]
         cnt[C_HEAD] = (e + 1) % B

@@ -1,4 +1,4 @@
-"""Compiled kernels of the default segment extractor: echo geometry and segment statistics.
+"""Compiled kernels of the explaining segment extractor: echo geometry and segment statistics.
 
 These are the inner loops of :class:`mpcteleop.mapping.segments.SegmentExtractor`; read that
 module first. Plain Python on scalars and arrays, compiled by numba through ``_jit``.
@@ -23,8 +23,9 @@ e, the bearing error sigma_b across it, so along the normal
 
 Segment rows ``sf`` (S, NF) float: weight W, weighted mean m (2), weighted scatter about m
 (xx, xy, yy), the extreme supporting points LO, HI (2 each), the fitted unit normal n (2)
-and offset c, the end points (4: projections of LO and HI on the line) and the weighted RMS
-residual; ``si`` (S, NI) int: alive, support count, stamp of the last update, stamp of birth.
+and offset c, the end points (4: projections of LO and HI on the line), the weighted RMS
+residual and the end points at the row's last merge check (4, REF); ``si`` (S, NI) int:
+alive, support count, stamp of the last update, stamp of birth.
 The kernels take an echo as :class:`Echo`, the cone as :class:`Cone`, the noise model as
 :class:`RangeNoise` and the rows as :class:`Rows`.
 """
@@ -41,11 +42,13 @@ from .._jit import jit as _jit
 from ..geometry import FloatArray
 
 __all__ = [
+    "DRIFTED",
     "F_C",
     "F_HI",
     "F_LO",
     "F_M",
     "F_N",
+    "F_REF",
     "F_RMS",
     "F_S",
     "F_W",
@@ -54,6 +57,7 @@ __all__ = [
     "I_BORN",
     "I_COUNT",
     "I_STAMP",
+    "MOVED",
     "NF",
     "NI",
     "Cone",
@@ -71,8 +75,9 @@ __all__ = [
     "seg_derive",
 ]
 
-F_W, F_M, F_S, F_LO, F_HI, F_N, F_C, F_X, F_RMS = 0, 1, 3, 6, 8, 10, 12, 13, 17
-NF = 18
+F_W, F_M, F_S, F_LO, F_HI, F_N, F_C, F_X, F_RMS, F_REF = 0, 1, 3, 6, 8, 10, 12, 13, 17, 18
+NF = 22
+MOVED, DRIFTED = 1, 2  # seg_add: a merge check is due
 I_ALIVE, I_COUNT, I_STAMP, I_BORN = 0, 1, 2, 3
 NI = 4
 
@@ -185,8 +190,17 @@ def seg_derive(sf: FloatArray, k: int) -> None:
 
 
 @_jit
-def seg_add(rows: Rows, k: int, qx: float, qy: float, w: float, stamp: int) -> bool:
-    """Add a supporting point to row k (weighted Welford update); True if an end moved."""
+def seg_add(
+    rows: Rows, k: int, qx: float, qy: float, w: float, stamp: int, drift_m: float,
+    sin_drift: float,
+) -> int:  # fmt: skip
+    """Add a supporting point to row k (weighted Welford update); whether it needs a merge
+    check: :data:`MOVED` (an end moved), :data:`DRIFTED` (the refitted line drifted from
+    where it was at the row's last check: an end more than ``drift_m`` [m] away, or turned
+    by more than asin(sin_drift)) or 0.
+
+    Interior support refits the line without moving an end; unchecked, a line that drifts
+    onto a collinear neighbour leaves a near-copy that no merge ever looks at."""
     sf, si = rows
     dx, dy = sf[k, F_N + 1], -sf[k, F_N]  # direction
     mx, my = sf[k, F_M], sf[k, F_M + 1]
@@ -211,7 +225,23 @@ def seg_add(rows: Rows, k: int, qx: float, qy: float, w: float, stamp: int) -> b
     si[k, I_COUNT] += 1
     si[k, I_STAMP] = stamp
     seg_derive(sf, k)
-    return moved
+    if moved:
+        return MOVED
+    return DRIFTED if _drifted(sf, k, drift_m, sin_drift) else 0
+
+
+@_jit
+def _drifted(sf: FloatArray, k: int, drift_m: float, sin_drift: float) -> bool:
+    """Whether row k's ends moved more than drift_m [m], or its direction turned by more
+    than asin(sin_drift), since its last merge check (the REF columns)."""
+    rx, ry = sf[k, F_REF + 2] - sf[k, F_REF], sf[k, F_REF + 3] - sf[k, F_REF + 1]
+    for e in range(0, 4, 2):
+        dx = sf[k, F_X + e] - sf[k, F_REF + e]
+        dy = sf[k, F_X + e + 1] - sf[k, F_REF + e + 1]
+        if dx * dx + dy * dy > drift_m * drift_m:
+            return True
+    r = math.hypot(rx, ry)
+    return r > 0.0 and abs(rx * sf[k, F_N] + ry * sf[k, F_N + 1]) > sin_drift * r
 
 
 @_jit
@@ -279,7 +309,8 @@ def _merge(rows: Rows, a: int, b: int) -> None:
 def merge_around(
     rows: Rows, n_seg: int, k: int, sin_tol: float, dist_tol: float, gap: float
 ) -> int:
-    """Merge row k with every row it is mergeable with, repeatedly; return k's final row."""
+    """Merge row k with every row it is mergeable with, repeatedly; return k's final row,
+    whose current ends become its REF (the ends of its last check)."""
     sf, si = rows
     again = True
     while again:
@@ -293,6 +324,8 @@ def merge_around(
                 k = a
                 again = True
                 break
+    for f in range(4):  # the ends this check saw (seg_add's drift test)
+        sf[k, F_REF + f] = sf[k, F_X + f]
     return k
 
 

@@ -67,7 +67,7 @@ class PointsModel:
 class SegmentsModel:
     """The segment extractor chosen by ``params.mapper.extractor``.
 
-    'thesis' is the incremental Hough extractor of Table 5.3 as printed; 'default' the
+    'thesis' is the incremental Hough extractor of Table 5.3 as printed; 'explaining' the
     :class:`~mpcteleop.mapping.segments.SegmentExtractor`, told the beam cone and, when
     :meth:`push` gets the robot pose, where each echo's beam starts (the transducer under
     the ``sensor`` placement, the robot centre under ``thesis``, E13), and handing out only
@@ -84,7 +84,7 @@ class SegmentsModel:
         self._units = transducer_poses(params.sonar.units)
         self._mode = params.sonar.mode
         self._min_confidence = params.mapper.min_confidence
-        if params.mapper.extractor == "default":
+        if params.mapper.extractor == "explaining":
             self.mapper = SegmentExtractor(
                 params.mapper,
                 beam_width_deg=params.sonar.beam_width_deg,
@@ -139,7 +139,7 @@ class SegmentsModel:
         return np.zeros((0, 2))
 
     def segments(self) -> FloatArray:
-        """(S, 4) segments [m] for the MPC (the confident ones under 'default'; carved when
+        """(S, 4) segments [m] for the MPC (the confident ones under 'explaining'; carved when
         ``mapper.carve``; followed by the unexplained echoes when ``mapper.echo_points``)."""
         if not (self._carve or self._echoes is not None):
             return self.stored()
@@ -165,7 +165,7 @@ class SegmentsModel:
         return pts[d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= self._near_m * self._near_m]
 
     def stored(self) -> FloatArray:
-        """(S, 4) segments [m] of the extractor (the confident ones under 'default')."""
+        """(S, 4) segments [m] of the extractor (the confident ones under 'explaining')."""
         if isinstance(self.mapper, HoughMapper):
             return self.mapper.segments()
         return self.mapper.segments_with_confidence(self._min_confidence)[:, :4].copy()

@@ -1,4 +1,9 @@
-"""The default segment extractor: a segment map that explains its echoes, without copies.
+"""The ``explaining`` segment extractor: a segment map that explains its echoes, without copies.
+
+Named for what sets it apart from Table 5.3: each echo is first *explained* (it joins the
+segment whose line accounts for it, which then grows only by contiguous support) and what
+is explained never votes again; the rest follows from that (no near-copies, no chords).
+It is the extractor of ``mpcteleop lines``; the loop keeps Table 5.3 (``presets``).
 
 Table 5.3 [thesis] (:mod:`mpcteleop.mapping.hough`) pushes a segment from any cell holding
 NThr points within LThr of each other, clears only that cell (E24) and never checks that the
@@ -22,9 +27,13 @@ al. (2002). Each echo, in order:
    "Hough, then least squares" of Nguyen et al., 2007), its echoes are sorted along it and
    split wherever two consecutive ones are more than ``max_gap_m`` apart, and each run of
    NThr or more becomes a segment; its echoes leave the buffer.
-3. **merge**: a segment that is new or whose end moved merges with every segment within
-   ``merge_angle_deg`` and ``merge_dist_m`` that overlaps it or lies within ``max_gap_m``
-   along it (pooled sufficient statistics: the union's least-squares line).
+3. **merge**: a segment that is new, whose end moved, or whose refitted line drifted since
+   its last check (an end shifted by a quarter of ``merge_dist_m``, or the line turned by a
+   quarter of ``merge_angle_deg``) merges with every segment within ``merge_angle_deg`` and
+   ``merge_dist_m`` that overlaps it or lies within ``max_gap_m`` along it (pooled
+   sufficient statistics: the union's least-squares line). The drift check matters on
+   long logs: interior support turns a line without moving an end, and two lines of one
+   wall that a check left apart can converge later (the near-copies of a log otherwise).
 
 End points are always the projections of the extreme supporting points on the fitted line.
 Each echo is weighted by its range and incidence uncertainty (``_segment_kernel``), and the
@@ -58,6 +67,10 @@ __all__ = ["SegmentExtractor"]
 
 _ROWS0 = 256  # initial segment rows, doubled up to max_segments
 _KMAX = 64  # buffered echoes a seed votes with (the most recent near it)
+# A segment's line that turned or shifted by this share of the merge tolerances since its
+# last merge check is checked again: a pair left apart by a check can come within the
+# tolerances only by a drift of each that stays below it.
+_DRIFT_SHARE = 0.25
 
 
 class SegmentExtractor:
@@ -65,7 +78,7 @@ class SegmentExtractor:
 
     Parameters
     ----------
-    params : ``n_thr`` (NThr), ``res_theta_deg`` (Res_theta) and the default extractor's
+    params : ``n_thr`` (NThr), ``res_theta_deg`` (Res_theta) and the explaining extractor's
         parameters of :class:`~mpcteleop.params.MapperParams`
     beam_width_deg : full width of the beam cone [deg]: 30 for the P3-DX sonars, 0 for a
         laser
@@ -95,6 +108,8 @@ class SegmentExtractor:
             win=float(params.seed_window_m),
             sin_merge=math.sin(math.radians(params.merge_angle_deg)),
             merge_dist=float(params.merge_dist_m),
+            sin_drift=math.sin(math.radians(params.merge_angle_deg) * _DRIFT_SHARE),
+            drift_m=float(params.merge_dist_m) * _DRIFT_SHARE,
             cone=_k.Cone(math.cos(half), math.sin(half), math.cos(math.radians(max_incidence_deg))),
             noise=_k.RangeNoise(float(params.range_std_m), float(params.range_std_per_m),
                                 math.radians(params.bearing_std_deg)),

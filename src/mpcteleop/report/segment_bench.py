@@ -3,7 +3,7 @@
 Extractors (:data:`METHODS`), all fed the same frames (a sweep of 8 sonars, or a laser scan):
 
 * ``thesis``: :class:`~mpcteleop.mapping.hough.HoughMapper`, Table 5.3 as printed;
-* ``default``: :class:`~mpcteleop.mapping.segments.SegmentExtractor`, told the echo origins
+* ``explaining``: :class:`~mpcteleop.mapping.segments.SegmentExtractor`, told the echo origins
   and the beam cone;
 * ``split-merge``: :func:`~mpcteleop.mapping.split_merge.split_and_merge` with Res_rho,
   NThr and LThr, on each scan in beam order, or on each sonar's track over windows of
@@ -67,7 +67,7 @@ __all__ = [
     "simulate_map_runs",
 ]
 
-METHODS: tuple[str, ...] = ("thesis", "default", "split-merge", "opencv")
+METHODS: tuple[str, ...] = ("thesis", "explaining", "split-merge", "opencv")
 HANDED = "handed"  # the row of the segments the loop hands mpc-lines (module notes)
 Placement = Literal["thesis", "sensor"]
 
@@ -192,7 +192,7 @@ def _online(hits_total: list[int], segs: FloatArray, frame: FloatArray) -> None:
 
 
 def ceiling_radius(params: MapperParams, dist_tol_m: float = 0.05) -> float:
-    """How far from its nearest supporting echo a point within ``dist_tol_m`` of a default
+    """How far from its nearest supporting echo a point within ``dist_tol_m`` of an explaining
     segment can lie [m] (see :func:`consistency_ceiling`)."""
     return math.hypot(params.max_gap_m / 2.0, dist_tol_m + params.fit_tol_m)
 
@@ -200,10 +200,10 @@ def ceiling_radius(params: MapperParams, dist_tol_m: float = 0.05) -> float:
 def consistency_ceiling(
     frames: FloatArray, *, stride: int, odd: FloatArray, radius_m: float
 ) -> tuple[float | None, float | None]:
-    """Upper bounds of the two consistencies that no default segment map can beat: (online,
+    """Upper bounds of the two consistencies that no explaining segment map can beat: (online,
     cross).
 
-    A point lies within 5 cm of a default segment only if some supporting echo of that
+    A point lies within 5 cm of an explaining segment only if some supporting echo of that
     segment lies within ``radius_m`` of it: the segment ends at its supporting echoes (least
     squares ends), bridges gaps of at most ``max_gap_m`` between them, and keeps them within
     ``fit_tol_m`` of its line, so ``radius_m = hypot(max_gap_m / 2, 0.05 + fit_tol_m)``
@@ -275,7 +275,7 @@ def run_method(
     ext: HoughMapper | SegmentExtractor | None = None
     if method == "thesis":
         ext = HoughMapper(params)
-    elif method == "default":
+    elif method == "explaining":
         ext = SegmentExtractor(
             params, beam_width_deg=beam_width_deg, max_incidence_deg=max_incidence_deg
         )
@@ -421,7 +421,7 @@ def score_log(
     scans of the same place); plus the count, total length, near-duplicate share (None past
     ``max_pairwise`` segments: the memoryless baselines pool a copy of each wall per scan)
     and throughput; ``ceiling_online`` and ``ceiling_cross``, the bounds of the two
-    consistencies that no default segment map can beat (:func:`consistency_ceiling`; the
+    consistencies that no explaining segment map can beat (:func:`consistency_ceiling`; the
     same for every method).
     """
     out: dict[str, dict[str, Any]] = {}
