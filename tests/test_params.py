@@ -110,3 +110,16 @@ def test_a_horizon_alone_over_weights_that_differ_is_refused(tmp_path: Path) -> 
         load_params(f, base)
     f.write_text("[mpc]\nhorizon_steps = 2\nstep_weights = [1.0, 3.0]\n")
     assert load_params(f, base).mpc.step_weights == (1.0, 3.0)
+
+
+def test_a_horizon_far_beyond_the_bound_alone_is_refused_naming_it(tmp_path: Path) -> None:
+    """``[mpc] horizon_steps`` given alone, far past MAX_HORIZON_STEPS (the fuzzer's 1e20),
+    is the field's own ConfigError, not an overflow while the step weights are stretched."""
+    from mpcteleop.config import load_params
+    from mpcteleop.params import MAX_HORIZON_STEPS
+
+    for steps in (MAX_HORIZON_STEPS + 1, 99999999999999999999):
+        f = tmp_path / "p.toml"
+        f.write_text(f"[mpc]\nhorizon_steps = {steps}\n", encoding="utf-8")
+        with pytest.raises(ConfigError, match="horizon_steps"):
+            load_params(f)

@@ -23,7 +23,7 @@ import yaml
 
 from ._input import load_yaml, read_text
 from .errors import ConfigError
-from .params import SystemParams, renamed_choice
+from .params import MAX_HORIZON_STEPS, SystemParams, renamed_choice
 
 __all__ = [
     "DEFAULT_PRESET",
@@ -160,8 +160,10 @@ def _stretched(weights: list[float], values: Mapping[str, Any]) -> list[float]:
     uniform weights (both presets: w = 1 at every step, Table 6.1) keep their value at every
     step; weights that differ between steps have no one stretch, so they must be given."""
     steps = values["horizon_steps"]
-    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+    if isinstance(steps, bool) or not isinstance(steps, int):
         return weights  # the field's own check names the bad value
+    if not 1 <= steps <= MAX_HORIZON_STEPS:
+        return weights  # the same, before a list of that many weights is built
     if len(set(weights)) != 1:
         raise ConfigError(
             f"mpc.horizon_steps = {steps} without mpc.step_weights: the base's step weights "
