@@ -141,7 +141,9 @@ def test_the_node_drives_the_robot_safely(ros: Procs) -> None:
 
     # 3. a silent operator: cmd_vel is zero within 0.3 s of the last message
     rec = _recording(group, "cmd3", "/RosAria/cmd_vel")
-    op = _operator(group, "op3", 0.3, 0.0)
+    # A turn in place: no guard limits it, wherever the turn of phase 2 left the robot facing
+    # (forward, it may face the wall again and be held, which would hide the stop).
+    op = _operator(group, "op3", 0.0, 0.6)
     time.sleep(2.5)
     t_last = _stop(op)
     time.sleep(1.5)
@@ -150,7 +152,7 @@ def test_the_node_drives_the_robot_safely(ros: Procs) -> None:
     late = [r for r in cmds if r["time"] * 1e-9 > t_last + 0.3]
     early = [r for r in cmds if r["time"] * 1e-9 < t_last + 0.2]
     assert late and all(r["field.linear.x"] == 0.0 and r["field.angular.z"] == 0.0 for r in late)
-    assert early and max(r["field.linear.x"] for r in early) > 0.1  # it was moving until then
+    assert early and max(r["field.angular.z"] for r in early) > 0.1  # it was turning until then
 
     # 4. NaN and out-of-range messages: rejected, counted, the node runs on
     for body in ("{linear: {x: .nan}}", "{linear: {x: 1000000.0}}"):

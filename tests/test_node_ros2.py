@@ -292,7 +292,7 @@ def test_the_node_drives_the_robot_safely_over_ros2(ros2: tuple[Procs, Bus]) -> 
 
     # 3. a silent operator: cmd_vel is zero within 0.3 s of the last message
     time.sleep(1.0)
-    op = Operator(bus, 0.3, 0.0)
+    op = Operator(bus, 0.0, 0.6)  # a turn in place: no guard limits it (see test_node_ros1)
     t_start = time.time()
     time.sleep(2.5)
     t_last = op.stop()
@@ -300,7 +300,7 @@ def test_the_node_drives_the_robot_safely_over_ros2(ros2: tuple[Procs, Bus]) -> 
     late = [s for tr, s in cmds if tr > t_last + 0.3]
     early = [s for tr, s in cmds if t_start < tr < t_last + 0.2]
     assert late and all(s.linear.x == 0.0 and s.angular.z == 0.0 for s in late)
-    assert early and max(s.linear.x for s in early) > 0.1  # it was moving until then
+    assert early and max(s.angular.z for s in early) > 0.1  # it was turning until then
 
     # 4. NaN and out-of-range messages: rejected, counted, the node runs on
     w = bus.writer("/cmd_vel_teleop", TTwist)
