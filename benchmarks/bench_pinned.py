@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 import numpy as np
 
@@ -53,7 +54,8 @@ def main() -> None:
     maps = [shared_data_dir() / "maps" / f"{m}.map" for m in MAPS]
     missing = [str(m) for m in maps if not m.is_file()]
     if missing:
-        raise SystemExit(f"bench_pinned: missing maps: {', '.join(missing)}")
+        print(f"bench_pinned: missing maps: {', '.join(missing)}", file=sys.stderr)
+        sys.exit(2)
     rows: dict[tuple[str, str], list[dict[str, float]]] = {}
     for k, path in enumerate(maps):
         walls = mpcteleop.load_world(path).walls

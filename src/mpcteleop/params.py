@@ -550,10 +550,6 @@ class SolverParams:
     multi_start : run the SQP from every candidate start and keep the end of lowest merit,
         instead of descending from the start of lowest merit (the brake, mostly, whose
         basin is often not the best one); as many solves per step as there are starts
-    soft_multi_start : the same, only when the descent from the start of lowest merit ends
-        SOFT (collision slack left): an infeasible problem has a basin on each side of the
-        obstacle, and which one the single descent finds follows which start happens to
-        have the lower merit, so the plan can swap basins from one solve to the next
     """
 
     max_iter: int = 10
@@ -568,13 +564,10 @@ class SolverParams:
     feas_tol_m: float = 1e-4
     hard_tol: float = 1e-6
     multi_start: bool = False
-    soft_multi_start: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("multi_start", "soft_multi_start"):
-            v = getattr(self, name)
-            if not isinstance(v, bool):
-                raise ConfigError(f"{name} must be true or false, got {v!r}")
+        if not isinstance(self.multi_start, bool):
+            raise ConfigError(f"multi_start must be true or false, got {self.multi_start!r}")
         for name in ("max_iter", "n_select", "max_backtrack"):
             v = getattr(self, name)
             if not (isinstance(v, int) and 1 <= v <= 1000):

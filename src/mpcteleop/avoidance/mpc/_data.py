@@ -198,7 +198,6 @@ class SqpEnd(NamedTuple):
     collision_violation : the worst ``r - d`` of the plan [m]; hard_violation : its worst
         normalised speed/turn/force violation (4.11)-(4.13)
     finite : the plan and its merit are finite numbers
-    start : the index of the starting plan it descended from (the one of lowest merit)
     """
 
     iterations: int
@@ -210,7 +209,6 @@ class SqpEnd(NamedTuple):
     collision_violation: float
     hard_violation: float
     finite: bool
-    start: int
 
 
 class QpArrays(NamedTuple):

@@ -187,7 +187,7 @@ def _sqp(
         np.empty((m_max, n)),
     )
     hv_t, cv_t, maxviol, zt = np.empty(nh), np.empty(k * n_sel), np.empty(k), np.empty(n)
-    best, chosen = np.inf, 0
+    best = np.inf
     for c in range(Z0.shape[0]):  # the start of lowest merit
         for p in range(n):
             zt[p] = Z0[c, p] if math.isfinite(Z0[c, p]) else 0.0
@@ -195,7 +195,7 @@ def _sqp(
             fill_general(zt, mdl, pb, ws)
         phi0 = _merit(zt, mdl, pb, ws, iso, hv_t, maxviol, tc, th)[0]
         if phi0 < best or c == 0:
-            best, chosen = phi0, c
+            best = phi0
             for p in range(n):
                 z[p] = zt[p]
     n_act, conv, qp_total, it, nc = 0, False, 0, 0, 0
@@ -287,7 +287,7 @@ def _sqp(
     finite = math.isfinite(phi)
     for p in range(n):
         finite = finite and math.isfinite(z[p])
-    return SqpEnd(it, conv, qp_total, nc + k + 1 + nh, phi, cost, col, hard, finite, chosen)
+    return SqpEnd(it, conv, qp_total, nc + k + 1 + nh, phi, cost, col, hard, finite)
 
 
 History = list[tuple[float, float, float, int, int]]
@@ -337,8 +337,7 @@ def solve_sqp(
     ----------
     problem : from :func:`.problem.build_problem`
     z0 : (2k,) starting plan, or (c, 2k) candidates: the one of lowest merit is used (with
-        ``settings.multi_start``, each one, and the end of lowest merit kept; with
-        ``settings.soft_multi_start``, each one when that descent ends SOFT); not all zero
+        ``settings.multi_start``, each one, and the end of lowest merit kept;); not all zero
         when f_m_hat is not (E19)
     settings : tuning (default :class:`SqpSettings`)
     history : if given, receives per iteration (merit, predicted decrease, step length,
@@ -361,12 +360,6 @@ def solve_sqp(
     for starts in each if st.multi_start else [Z0]:
         kept = _better(kept, _descend(starts, mdl, pb, problem, cfg, st.max_iter, spent))
     assert kept is not None
-    soft = kept[0].collision_violation > st.feas_tol_m and kept[0].finite
-    if st.soft_multi_start and not st.multi_start and soft:
-        done = kept[0].start
-        for c, starts in enumerate(each):  # the basins of the other starts
-            if c != done:
-                kept = _better(kept, _descend(starts, mdl, pb, problem, cfg, st.max_iter, spent))
     end, z, hist, states = kept
     if history is not None:
         history.extend((h[0], h[1], h[2], int(h[3]), int(h[4])) for h in hist[: end.iterations])
